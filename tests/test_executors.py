@@ -8,8 +8,14 @@ import sys
 import pytest
 
 from pushgrasp.evaluate import EpisodeRecord, evaluate, summarize
-from pushgrasp.executors import (CRASH_EXIT_CODE, EpisodeTask, ExecutorError, InProcessExecutor,
-                                 ProcessExecutor, make_executor)
+from pushgrasp.executors import (
+    CRASH_EXIT_CODE,
+    EpisodeTask,
+    ExecutorError,
+    InProcessExecutor,
+    ProcessExecutor,
+    make_executor,
+)
 
 SEEDS = [1_000_000, 1_000_001, 1_000_002]
 TASK = EpisodeTask("oracle", {}, {"num_objects": 1})
@@ -38,6 +44,19 @@ def test_dead_worker_is_replaced_and_its_episode_retried(tmp_path, reference):
     assert (tmp_path / f"crashed-{SEEDS[1]}").exists()  # the worker really did die once
     assert [o.attempts for o in outcomes] == [1, 2, 1]
     assert [strip(o.record) for o in outcomes] == reference
+
+
+def test_hung_episode_is_killed_after_the_timeout_and_reported(reference):
+    task = EpisodeTask("oracle", {}, {"num_objects": 1}, hang_seeds=(SEEDS[1],))
+    outcomes = ProcessExecutor(2, retries=1, episode_timeout=3.0).run(task, SEEDS)
+    hung = outcomes[1]
+    assert hung.record is None and "timed out after 3 s" in hung.error and hung.attempts == 1
+    assert [strip(outcomes[i].record) for i in (0, 2)] == [reference[0], reference[2]]
+
+
+def test_bad_episode_timeout_is_refused():
+    with pytest.raises(ValueError, match="episode timeout must be positive"):
+        ProcessExecutor(1, episode_timeout=0)
 
 
 def test_episode_whose_worker_keeps_dying_is_reported_and_the_run_goes_on(reference):
@@ -138,6 +157,6 @@ def test_cli_evaluate_on_ray_matches_processes(tmp_path):
         assert r.returncode == 0, r.stderr[-2000:]
     ray_json, proc_json = (json.loads(outs[k].read_text()) for k in ("ray", "processes"))
     assert ray_json["executor"] == "ray" and ray_json["failed_episodes"] == 0
-    strip_all = lambda s: [{k: v for k, v in e.items() if k not in ("seconds", "decision_ms")}  # noqa: E731
+    strip_all = lambda s: [{k: v for k, v in e.items() if k not in ("seconds", "decision_ms")}
                            for e in s["per_episode"]]
     assert strip_all(ray_json) == strip_all(proc_json)

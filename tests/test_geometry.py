@@ -2,9 +2,16 @@ import numpy as np
 import pytest
 
 from pushgrasp.config import SimConfig
-from pushgrasp.geometry import (crop_patch, decode_grasp_angle, decode_push_angle,
-                                encode_grasp_angle, encode_push_angle, pixel_to_world,
-                                world_to_pixel, world_to_pixel_index)
+from pushgrasp.geometry import (
+    crop_patch,
+    decode_grasp_angle,
+    decode_push_angle,
+    encode_grasp_angle,
+    encode_push_angle,
+    pixel_to_world,
+    world_to_pixel,
+    world_to_pixel_index,
+)
 
 CFG = SimConfig()
 

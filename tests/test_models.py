@@ -84,7 +84,7 @@ def test_crafted_pickle_is_never_unpickled(tmp_path):
         load_weights(GraspNets(), evil)
     pt = tmp_path / "evil.pt"
     pt.write_bytes(pickle.dumps(_Boom(), protocol=2))
-    with pytest.raises(Exception):
+    with pytest.raises(pickle.UnpicklingError, match="Weights only load failed"):
         torch.load(pt, weights_only=True)  # how checkpoints are read
 
 

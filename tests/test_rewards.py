@@ -6,8 +6,13 @@ import pytest
 from pushgrasp.config import SimConfig
 from pushgrasp.geometry import pixel_to_world
 from pushgrasp.rewards import (
-    angle_reward, grasp_line, line_occlusion, nearest_centre_distance, patch_density,
-    position_reward, push_reward,
+    angle_reward,
+    grasp_line,
+    line_occlusion,
+    nearest_centre_distance,
+    patch_density,
+    position_reward,
+    push_reward,
 )
 
 CFG = SimConfig()
@@ -48,7 +53,7 @@ def test_distance_term_spans_its_range_in_centimetres():
     xy = np.array([[0.0, 0.0]])
     centre = np.rint(np.asarray([[N / 2 - 0.5, N / 2 - 0.5]])).astype(int)[0]
     values = []
-    for dc in range(0, 12):  # 0 … 5.5 cm along +x
+    for dc in range(12):  # 0 … 5.5 cm along +x
         d = nearest_centre_distance((centre[0], centre[1] + dc), xy, CFG)
         values.append(np.exp(-d))
     values = np.array(values)

@@ -215,7 +215,7 @@ def test_physics_blow_up_ends_only_its_episode(monkeypatch):
                        executor="inprocess")
     assert records[1].end_reason == "sim_error" and "injected" in records[1].sim_error
     assert records[1].actions == 1 and not records[1].cleared
-    strip = lambda r: {k: v for k, v in r.__dict__.items() if k not in ("seconds", "decision_ms")}  # noqa: E731
+    strip = lambda r: {k: v for k, v in r.__dict__.items() if k not in ("seconds", "decision_ms")}
     assert [strip(r) for r in (records[0], records[2])] == [strip(r) for r in (clean[0], clean[2])]
     s = summarize(records, "oracle")
     assert s["sim_errors"] == 1 and s["episodes"] == 3 and s["failed_episodes"] == 0

@@ -7,6 +7,7 @@ import pytest
 
 from pushgrasp import scenes, table
 from pushgrasp.cli import main
+from pushgrasp.evaluate import evaluate
 
 
 def test_table_command_end_to_end_one_episode_per_row(tmp_path, capsys):
@@ -45,8 +46,10 @@ def test_missing_weights_are_reported_not_available(tmp_path, monkeypatch):
 
 
 def test_challenging_suite_row_runs(tmp_path):
-    recs = table.evaluate_scenes("oracle", table.challenging_jobs(2), workers=1, progress=False)
-    assert len(recs) == 2 and all(r.objects >= 2 for r in recs)
+    jobs = table.challenging_jobs(2)
+    recs = evaluate("oracle", [seed for seed, _ in jobs], workers=1, progress=False,
+                    scenes=dict(jobs))
+    assert [r.objects for r in recs] == [len(scene["blocks"]) for _, scene in jobs]
     rows = table.run_rows(1, suite="challenging", workers=1, rows=["oracle"], progress=False)
     (name, d), = rows[0]["per_scene"].items()
     assert d["episodes"] == 1 and name in scenes.names()

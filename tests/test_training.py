@@ -7,11 +7,11 @@ import pytest
 import torch
 from torch.nn import functional as F
 
-from pushgrasp.config import ConfigError, PATCH_SIZE, TEST_SEED_START
+from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError
 from pushgrasp.models import GraspNets
 from pushgrasp.train.collect import CollectConfig, collect, load_dataset
 from pushgrasp.train.pretrain import PretrainConfig, d4_transform, evaluate_split, pretrain
-from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config, ReplayBuffer, polyak
+from pushgrasp.train.td3 import TD3, AngleBatch, ReplayBuffer, TD3Config, polyak
 
 
 def _batch(n=16, seed=0):

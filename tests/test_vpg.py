@@ -5,18 +5,31 @@ import json
 import numpy as np
 import pytest
 import torch
+from conftest import yaw_quat
 from torch import nn
 from torch.nn import functional as F
 
 from pushgrasp.agents import vpg
-from pushgrasp.agents.vpg import (GRASP, PUSH, VPGNets, VPGPolicy, grasp_angle, push_angle,
-                                  rotate_maps, rotation_yaw)
-from pushgrasp.baselines.vpg_train import (Replay, VPGTrainConfig, changed_pixels,
-                                           run_vpg_training, scene_changed, vpg_reward)
+from pushgrasp.agents.vpg import (
+    GRASP,
+    PUSH,
+    VPGNets,
+    VPGPolicy,
+    changed_pixels,
+    grasp_angle,
+    push_angle,
+    rotate_maps,
+    rotation_yaw,
+)
+from pushgrasp.baselines.vpg_train import (
+    Replay,
+    VPGTrainConfig,
+    run_vpg_training,
+    scene_changed,
+    vpg_reward,
+)
 from pushgrasp.config import SimConfig
 from pushgrasp.geometry import direction_in_pixels, world_to_pixel_index
-
-from conftest import yaw_quat
 
 
 def test_rotation_indices_map_to_world_yaws():

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from pushgrasp.agents import OraclePolicy
-from pushgrasp.config import SimConfig, TRAIN_SEED_START
+from pushgrasp.config import TRAIN_SEED_START, SimConfig
 from pushgrasp.env import ClutterEnv
 
 

@@ -11,7 +11,7 @@ import json
 import os
 import sys
 
-from pushgrasp.config import TEST_SEED_START, ConfigError
+from pushgrasp.config import EPISODE_TIMEOUT_S, TEST_SEED_START, ConfigError
 from pushgrasp.executors import ExecutorError
 
 
@@ -138,7 +138,8 @@ def cmd_evaluate(args) -> int:
     seeds = range(args.seed, args.seed + args.episodes)
     records = evaluate(args.policy, seeds, workers=args.workers,
                        policy_kwargs=_policy_kwargs(args), env_kwargs=_env_kwargs(args),
-                       executor=args.executor, ray_address=args.ray_address)
+                       executor=args.executor, ray_address=args.ray_address,
+                       episode_timeout=args.episode_timeout)
     summary = summarize(records, policy=args.policy)
     summary.update(seed_start=args.seed, command=" ".join(["pushgrasp"] + sys.argv[1:]),
                    executor=args.executor or ("inprocess" if args.workers == 1 else "processes"))
@@ -186,8 +187,8 @@ def _parse_floats(text: str, name: str) -> list[float]:
 def cmd_sweep(args) -> int:
     """τ sweep of the full system: table + plot."""
     from pushgrasp import viz
-    from pushgrasp.explain import sweep
     from pushgrasp.evaluate import write_json
+    from pushgrasp.explain import sweep
 
     thresholds = _parse_floats(args.thresholds, "--thresholds")
     for t in thresholds:
@@ -198,7 +199,8 @@ def cmd_sweep(args) -> int:
     kwargs = {"weights": args.weights} if args.weights else {}
     if args.workers is not None and args.workers <= 0:
         raise ConfigError(f"--workers must be positive, got {args.workers}")
-    with make_executor(args.executor, args.workers, ray_address=args.ray_address) as executor:
+    with make_executor(args.executor, args.workers, ray_address=args.ray_address,
+                       episode_timeout=args.episode_timeout) as executor:
         rows = sweep(thresholds, args.episodes, workers=args.workers, seed_start=args.seed,
                      policy_kwargs=kwargs, executor=executor)
     os.makedirs(args.out, exist_ok=True)
@@ -294,6 +296,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="where episodes run (default: processes; inprocess for --workers 1)")
         p.add_argument("--ray-address", help="Ray cluster to join (default: $RAY_ADDRESS, else "
                                              "start a local instance); needs --executor ray")
+        p.add_argument("--episode-timeout", type=float, default=EPISODE_TIMEOUT_S, metavar="S",
+                       help="kill a local worker whose episode runs longer and report that "
+                            f"episode as failed (default {EPISODE_TIMEOUT_S:g} s; processes only)")
 
     p = sub.add_parser("demo", help="run the trained system on a fresh scene; write GIF + PNG")
     policy_options(p, None)

@@ -88,7 +88,7 @@ class SimConfig:
     def pixel_size(self) -> float:
         return self.workspace_size / self.heightmap_size
 
-    def validate(self) -> "SimConfig":
+    def validate(self) -> SimConfig:
         """Raise ConfigError naming the first invalid field; return self for chaining."""
         if self.num_objects <= 0:
             raise ConfigError(f"num_objects must be positive, got {self.num_objects}")
@@ -128,6 +128,9 @@ TRAIN_SEED_START = 0
 """Training and data collection use seeds [0, TEST_SEED_START)."""
 TEST_SEED_START = 1_000_000
 """Evaluation uses seeds from here on, so test scenes are never trained on."""
+EPISODE_TIMEOUT_S = 600.0
+"""Default wall-clock limit of one episode on a local worker process; a 25-block episode takes
+seconds, so only a hung one reaches it (see pushgrasp.executors)."""
 
 
 def replace(cfg, **changes):

@@ -11,6 +11,13 @@ the table after the drop), blocks picked (normally S) and blocks lost off the wo
 Over episodes: completion = fraction cleared; grasp success and action efficiency = mean of the
 per-episode values with a 95% confidence interval (normal approximation, 1.96 standard errors).
 
+The paper (§4) counts an episode as complete when every block has left the workspace, and
+incomplete only when 10 consecutive grasps fail: a block knocked off the table does not make
+it incomplete. That looser figure is kept as ``completion_paper`` = fraction of episodes that
+ended with an empty table (end_reason "cleared" or "emptied"), beside the stricter
+``completion`` above. Lost blocks are attributed to the primitive during which they left
+(``lost_by_grasp``, ``lost_by_push``).
+
 VPG's evaluate.py instead averages over *completed* episodes only and uses N / A for action
 efficiency; those figures are kept under the keys ``vpg_grasp_success`` and
 ``vpg_action_efficiency`` so they can be set beside VPG's published numbers.
@@ -35,10 +42,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from pushgrasp.config import TEST_SEED_START
+from pushgrasp.config import EPISODE_TIMEOUT_S, TEST_SEED_START
 
 FAILED = "failed"
 """end_reason of an episode that produced no result (see the module docstring)."""
+CLEARED, EMPTIED = "cleared", "emptied"
+"""end_reasons of an episode that left the table empty: all blocks grasped, or some lost."""
 
 
 @dataclass
@@ -59,9 +68,18 @@ class EpisodeRecord:
     """Mean time the policy took to choose one action."""
     error: str | None = None
     """Why a failed episode (end_reason "failed") has no result: its worker died or it raised."""
+    lost_by_grasp: int = 0
+    """Blocks that left the workspace during a grasp (a neighbour squeezed out or knocked off)."""
+    lost_by_push: int = 0
+    """Blocks that left the workspace during a push."""
+
+    @property
+    def table_emptied(self) -> bool:
+        """Every block left the table, grasped or lost: the paper's notion of a complete episode."""
+        return self.end_reason in (CLEARED, EMPTIED)
 
     @classmethod
-    def failed(cls, seed: int, error: str) -> "EpisodeRecord":
+    def failed(cls, seed: int, error: str) -> EpisodeRecord:
         return cls(seed=seed, objects=0, grasps=0, successes=0, pushes=0, actions=0, picked=0,
                    cleared=False, lost=0, end_reason=FAILED, error=error)
 
@@ -98,12 +116,15 @@ def summarize(records: list[EpisodeRecord], policy: str = "") -> dict:
         "policy": policy,
         "episodes": n,
         "completion": sum(r.cleared for r in records) / n if n else float("nan"),
+        "completion_paper": sum(r.table_emptied for r in records) / n if n else float("nan"),
         "grasp_success": gs, "grasp_success_ci95": gs_ci,
         "action_efficiency": ae, "action_efficiency_ci95": ae_ci,
         "vpg_grasp_success": vpg_gs, "vpg_action_efficiency": vpg_ae,
         "mean_actions": float(np.mean([r.actions for r in records])) if n else float("nan"),
         "mean_pushes": float(np.mean([r.pushes for r in records])) if n else float("nan"),
         "mean_lost": float(np.mean([r.lost for r in records])) if n else float("nan"),
+        "lost_by_grasp": sum(r.lost_by_grasp for r in records),
+        "lost_by_push": sum(r.lost_by_push for r in records),
         "sim_errors": sum(r.sim_error is not None for r in records),
         "decision_ms": float(np.mean([r.decision_ms for r in records])) if n else float("nan"),
         "failed_episodes": len(failed),
@@ -119,12 +140,15 @@ def run_episode(env, policy, seed: int, on_step=None, options: dict | None = Non
     policy.reset(seed)
     obs, info = env.reset(seed=seed, options=options)
     decide = 0.0
+    lost = {0: 0, 1: 0}  # by primitive: 0 grasp, 1 push (the env's action encoding)
     done = not info["blocks"]["ids"].size
     while not done:
         t = time.perf_counter()
         action = policy.act(obs, info)
         decide += time.perf_counter() - t
+        lost_before = info["lost"]
         obs, _, terminated, truncated, info = env.step(action)
+        lost[int(action["primitive"])] += info["lost"] - lost_before
         if on_step is not None:
             on_step(obs, action, info)
         done = terminated or truncated
@@ -132,15 +156,20 @@ def run_episode(env, policy, seed: int, on_step=None, options: dict | None = Non
         seed=seed, objects=info["num_objects"], grasps=info["grasps"],
         successes=info["successes"], pushes=info["pushes"], actions=info["actions"],
         picked=info["picked"], cleared=bool(info["is_success"]), lost=info["lost"],
-        end_reason=info["end_reason"] or "cleared", sim_error=info["sim_error"],
+        end_reason=info["end_reason"] or CLEARED, sim_error=info["sim_error"],
         seconds=time.perf_counter() - start,
-        decision_ms=1000 * decide / max(info["actions"], 1))
+        decision_ms=1000 * decide / max(info["actions"], 1),
+        lost_by_grasp=lost[0], lost_by_push=lost[1])
 
 
 def evaluate(policy_name: str, seeds, workers: int | None = None, policy_kwargs=None,
              env_kwargs=None, progress: bool = True, executor=None, retries: int = 1,
-             ray_address: str | None = None) -> list[EpisodeRecord]:
+             ray_address: str | None = None, scenes: dict | None = None,
+             episode_timeout: float | None = EPISODE_TIMEOUT_S) -> list[EpisodeRecord]:
     """Run one episode per seed; records in seed order.
+
+    scenes: {seed: arrangement (pushgrasp.scenes format)} places those seeds' blocks instead of
+    dropping a random pile. episode_timeout: see `executors` (local processes only).
 
     executor: "processes" (local worker processes, `workers` of them, default all cores),
     "inprocess", "ray", or an executor object from `executors.make_executor` (reused, not
@@ -160,9 +189,10 @@ def evaluate(policy_name: str, seeds, workers: int | None = None, policy_kwargs=
     if workers is not None:
         workers = min(workers, max(len(seeds), 1))
     make_policy(policy_name, **policy_kwargs)  # fail here, with one message, on a bad name or file
-    task = EpisodeTask(policy_name, policy_kwargs, env_kwargs)
+    task = EpisodeTask(policy_name, policy_kwargs, env_kwargs, scenes=dict(scenes or {}))
     own = executor is None or isinstance(executor, str)
-    ex = make_executor(executor, workers, retries, ray_address) if own else executor
+    ex = (make_executor(executor, workers, retries, ray_address, episode_timeout) if own
+          else executor)
     bar = tqdm(total=len(seeds), desc=f"evaluate {policy_name} ({ex.name})", unit="ep",
                disable=not progress)
     failures = [0]
@@ -189,11 +219,12 @@ def test_seeds(episodes: int, start: int = TEST_SEED_START) -> list[int]:
 
 def format_row(summary: dict) -> str:
     """One-row text table of a summary."""
-    head = (f"{'policy':<14} {'episodes':>8} {'completion':>10} {'grasp success':>17} "
-            f"{'action eff.':>17} {'actions':>7} {'pushes':>6} {'lost':>5}")
-    pct = lambda m, h: f"{100 * m:5.1f} ± {100 * h:4.1f}%"  # noqa: E731
+    head = (f"{'policy':<14} {'episodes':>8} {'completion':>10} {'(paper)':>8} "
+            f"{'grasp success':>17} {'action eff.':>17} {'actions':>7} {'pushes':>6} {'lost':>5}")
+    pct = lambda m, h: f"{100 * m:5.1f} ± {100 * h:4.1f}%"
     row = (f"{summary['policy']:<14} {summary['episodes']:>8} "
            f"{100 * summary['completion']:>9.1f}% "
+           f"{100 * summary.get('completion_paper', float('nan')):>7.1f}% "
            f"{pct(summary['grasp_success'], summary['grasp_success_ci95']):>17} "
            f"{pct(summary['action_efficiency'], summary['action_efficiency_ci95']):>17} "
            f"{summary['mean_actions']:>7.1f} {summary['mean_pushes']:>6.2f} "

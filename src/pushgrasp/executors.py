@@ -26,9 +26,14 @@ Decisions:
   writes them to a private temporary folder and builds its policy from there, so cluster nodes
   need the package installed but not the driver's files. Ray is an optional extra
   (``pip install 'pushgrasp[ray]'``); without it ``--executor ray`` is a one-line error.
+* A local worker whose episode runs longer than ``episode_timeout`` seconds (default
+  :data:`EPISODE_TIMEOUT_S`; a 25-block episode takes seconds) is killed and replaced, and that
+  episode is reported as failed at once — a seeded episode that hung once would hang again.
+  The in-process executor cannot interrupt an episode; use processes when that matters.
 * ``EpisodeTask.crash_seeds`` is a fault-injection hook for tests: a worker process exits
   abruptly (``os._exit(70)``) when it starts one of those seeds, once per seed if
-  ``crash_dir`` is given (a marker file there records the crash), every time otherwise.
+  ``crash_dir`` is given (a marker file there records the crash), every time otherwise;
+  ``hang_seeds`` make a worker sleep forever instead (to test the timeout).
 """
 
 from __future__ import annotations
@@ -36,12 +41,13 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
-from pushgrasp.config import ConfigError
+from pushgrasp.config import EPISODE_TIMEOUT_S, ConfigError
 
 EXECUTORS = ("inprocess", "processes", "ray")
 RAY_EXTRA_HINT = "pip install 'pushgrasp[ray]'"
@@ -67,6 +73,11 @@ class EpisodeTask:
     crash_seeds: tuple[int, ...] = ()
     """Fault injection for tests (see the module docstring)."""
     crash_dir: str | None = None
+    hang_seeds: tuple[int, ...] = ()
+    """Fault injection for tests: a worker sleeps forever on these seeds."""
+    scenes: dict = field(default_factory=dict)
+    """{seed: arrangement (pushgrasp.scenes format)}: those seeds place the given blocks
+    instead of dropping a random pile (the challenging suite)."""
 
 
 @dataclass
@@ -145,6 +156,8 @@ class EpisodeWorker:
             sys.modules["torch"].set_num_threads(threads)
 
     def _maybe_crash(self, seed: int) -> None:
+        while seed in self.task.hang_seeds:
+            time.sleep(60)
         if seed not in self.task.crash_seeds:
             return
         if self.task.crash_dir is not None:
@@ -155,10 +168,16 @@ class EpisodeWorker:
         os._exit(CRASH_EXIT_CODE)
 
     def run(self, seed: int):
+        from pushgrasp.env import ClutterEnv
         from pushgrasp.evaluate import run_episode
+        from pushgrasp.scenes import scene_options
 
         self._maybe_crash(seed)
-        return run_episode(self.env, self.policy, seed)
+        scene = self.task.scenes.get(seed)
+        if scene is None:
+            return run_episode(self.env, self.policy, seed)
+        env = ClutterEnv(**{**self.task.env_kwargs, "num_objects": len(scene["blocks"])})
+        return run_episode(env, self.policy, seed, options={"scene": scene_options(scene)})
 
     def run_safe(self, seed: int) -> tuple[str, int, object]:
         """("ok", seed, record) or ("error", seed, one-line message)."""
@@ -241,21 +260,30 @@ class _Proc:
         child.close()
         self.ready = False
         self.seed: int | None = None
+        self.started = 0.0
+        """time.monotonic() when the in-flight seed was sent."""
+        self.timed_out = False
 
 
 class ProcessExecutor:
     """Local worker processes (``spawn``), each building env + policy once.
 
-    A worker that dies is replaced; its episode is retried up to ``retries`` times.
+    A worker that dies is replaced; its episode is retried up to ``retries`` times. A worker
+    whose episode outlasts ``episode_timeout`` seconds (None: no limit) is killed and its
+    episode reported as failed.
     """
 
     name = "processes"
 
-    def __init__(self, workers: int | None = None, retries: int = 1):
+    def __init__(self, workers: int | None = None, retries: int = 1,
+                 episode_timeout: float | None = EPISODE_TIMEOUT_S):
         if workers is not None and workers <= 0:
             raise ConfigError(f"workers must be positive, got {workers}")
+        if episode_timeout is not None and episode_timeout <= 0:
+            raise ConfigError(f"episode timeout must be positive, got {episode_timeout}")
         self.workers = workers or os.cpu_count() or 1
         self.retries = int(retries)
+        self.episode_timeout = episode_timeout
 
     def run(self, task: EpisodeTask, seeds, on_done: Callable[[Outcome], None] | None = None):
         import multiprocessing as mp
@@ -283,13 +311,15 @@ class ProcessExecutor:
                 for p in procs:
                     if p.ready and p.seed is None and queue:
                         p.seed = queue.popleft()
+                        p.started = time.monotonic()
                         attempts[p.seed] = attempts.get(p.seed, 0) + 1
                         try:
                             p.conn.send(p.seed)
                         except OSError:  # it just died: its sentinel says so below, and the
                             pass         # seed is retried like any other in-flight episode
                 waitables = [p.conn for p in procs] + [p.proc.sentinel for p in procs]
-                ready = set(wait(waitables))
+                ready = set(wait(waitables, timeout=self._wait_s(procs)))
+                self._kill_overdue(procs)
                 for p in list(procs):
                     if p.conn not in ready and p.proc.sentinel not in ready:
                         continue
@@ -317,7 +347,10 @@ class ProcessExecutor:
                         procs.remove(p)
                         p.conn.close()
                         s = p.seed
-                        if s is None:
+                        if s is not None and p.timed_out:
+                            finish(_attempts_exhausted(s, attempts[s], f"episode timed out "
+                                                       f"after {self.episode_timeout:g} s"))
+                        elif s is None:
                             startup_deaths += 1
                             if startup_deaths > 2 * n + len(seeds):
                                 raise ExecutorError(f"worker processes keep dying at start-up "
@@ -342,6 +375,23 @@ class ProcessExecutor:
                     p.proc.terminate()
                     p.proc.join(2)
         return [results[s] for s in seeds]
+
+    def _wait_s(self, procs: list[_Proc]) -> float | None:
+        """Seconds until the earliest in-flight episode is overdue (None: wait for events)."""
+        started = [p.started for p in procs if p.seed is not None and not p.timed_out]
+        if self.episode_timeout is None or not started:
+            return None
+        return max(0.0, min(started) + self.episode_timeout - time.monotonic())
+
+    def _kill_overdue(self, procs: list[_Proc]) -> None:
+        """Kill workers whose episode outlasted the limit; their sentinels then report them."""
+        if self.episode_timeout is None:
+            return
+        now = time.monotonic()
+        for p in procs:
+            if p.seed is not None and not p.timed_out and now - p.started > self.episode_timeout:
+                p.timed_out = True
+                p.proc.kill()
 
     def close(self) -> None:
         pass
@@ -492,8 +542,10 @@ class RayExecutor:
 
 
 def make_executor(name: str | None, workers: int | None = None, retries: int = 1,
-                  ray_address: str | None = None):
-    """Executor by name; None picks ``processes``, or ``inprocess`` for a single worker."""
+                  ray_address: str | None = None,
+                  episode_timeout: float | None = EPISODE_TIMEOUT_S):
+    """Executor by name; None picks ``processes``, or ``inprocess`` for a single worker.
+    episode_timeout applies to ``processes`` only (see the module docstring)."""
     if name is None:
         name = "inprocess" if workers == 1 else "processes"
     if name not in EXECUTORS:
@@ -503,5 +555,5 @@ def make_executor(name: str | None, workers: int | None = None, retries: int = 1
     if name == "inprocess":
         return InProcessExecutor(workers, retries)
     if name == "processes":
-        return ProcessExecutor(workers, retries)
+        return ProcessExecutor(workers, retries, episode_timeout)
     return RayExecutor(workers, retries, address=ray_address)

@@ -33,10 +33,8 @@ from __future__ import annotations
 
 import csv
 import math
-import multiprocessing as mp
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -93,68 +91,11 @@ def availability(row: Row) -> str | None:
 
 
 # --------------------------------------------------------------------------- scene episodes
-def run_scene_episode(env, policy, seed: int, scene: dict | None) -> EpisodeRecord:
-    """evaluate.run_episode, but the scene is placed from `scene` (scenes format) if given."""
-    from pushgrasp.evaluate import run_episode
-    from pushgrasp.scenes import scene_options
-
-    options = {"scene": scene_options(scene)} if scene is not None else None
-    return run_episode(env, policy, seed, options=options)
-
-
-_WORKER: dict = {}
-
-
-def _init_scene_worker(policy_name: str, policy_kwargs: dict) -> None:
-    import torch
-
-    torch.set_num_threads(1)
-    from pushgrasp.agents import make_policy
-
-    _WORKER["policy"] = make_policy(policy_name, **policy_kwargs)
-
-
-def _scene_job(job: tuple[int, dict]) -> EpisodeRecord:
-    from pushgrasp.env import ClutterEnv
-
-    seed, scene = job
-    env = ClutterEnv(num_objects=len(scene["blocks"]))
-    try:
-        return run_scene_episode(env, _WORKER["policy"], seed, scene)
-    except Exception as err:  # noqa: BLE001 - reported as a failed episode, the row goes on
-        return EpisodeRecord.failed(seed, f"{scene['name']}: {type(err).__name__}: {err}")
-
-
 def challenging_jobs(episodes: int) -> list[tuple[int, dict]]:
     from pushgrasp import scenes
 
     suite = scenes.load_all()
     return [(TEST_SEED_START + i, suite[i % len(suite)]) for i in range(episodes)]
-
-
-def evaluate_scenes(policy_name: str, jobs, workers: int | None = None, policy_kwargs=None,
-                    progress: bool = True) -> list[EpisodeRecord]:
-    """One episode per (seed, scene) job, in `workers` processes; order kept."""
-    from tqdm import tqdm
-
-    policy_kwargs = policy_kwargs or {}
-    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
-    bar = tqdm(total=len(jobs), desc=f"scenes {policy_name}", unit="ep", disable=not progress)
-    out = []
-    if workers == 1:
-        _init_scene_worker(policy_name, policy_kwargs)
-        for j in jobs:
-            out.append(_scene_job(j))
-            bar.update()
-    else:
-        ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_scene_worker,
-                                 initargs=(policy_name, policy_kwargs)) as pool:
-            for rec in pool.map(_scene_job, jobs):
-                out.append(rec)
-                bar.update()
-    bar.close()
-    return out
 
 
 def per_scene(records: list[EpisodeRecord], names: list[str]) -> dict:
@@ -203,8 +144,8 @@ def run_rows(episodes: int, suite: str = "random", workers: int | None = None,
                             policy_kwargs=row.kwargs, env_kwargs=env_kwargs, progress=progress)
         else:
             jobs = challenging_jobs(episodes)
-            recs = evaluate_scenes(row.policy, jobs, workers=workers,
-                                   policy_kwargs=row.kwargs, progress=progress)
+            recs = evaluate(row.policy, [seed for seed, _ in jobs], workers=workers,
+                            policy_kwargs=row.kwargs, progress=progress, scenes=dict(jobs))
         s = summarize(recs, row.label)
         if suite == "challenging":
             s["per_scene"] = per_scene(recs, [scene["name"] for _, scene in jobs])
@@ -235,31 +176,35 @@ def to_markdown(results: list[dict], suite: str, episodes: int, objects) -> str:
     lines = [
         f"Table 1 — suite `{suite}`, {episodes} episodes per row, blocks: {n}. Ours: mean over "
         f"all episodes ± 95% CI (GS = S/G, AE = S/A); VPG-style: over completed episodes, "
-        f"AE = N/A. *Published* figures come from other simulators and object sets.",
+        f"AE = N/A. Completion = every block taken by a grasp; *paper def.* = the table was "
+        f"emptied before 10 failures in a row (blocks knocked off count as removed, as in the "
+        f"paper). *Published* figures come from other simulators and object sets.",
         "",
-        "| Method | Completion % | Grasp success % | Action efficiency % | VPG-style GS / AE % "
-        "| Actions / ep | Pushes / ep | Decision ms | Published (labelled) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| Method | Completion % | Completion, paper def. % | Grasp success % | Action efficiency % | VPG-style GS / AE % "
+        "| Actions / ep | Pushes / ep | Lost / ep | Decision ms | Published (labelled) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         pub = _published_text(r["published"])
         if not r["available"]:
-            lines.append(f"| {r['label']} | not available: {r['reason']} | | | | | | | {pub} |")
+            lines.append(f"| {r['label']} | not available: {r['reason']} | | | | | | | | | {pub} |")
             continue
         lines.append(
             f"| {r['label']} | {_pct(r['completion'], r['completion_ci95'])} | "
+            f"{_pct(r.get('completion_paper'))} | "
             f"{_pct(r['grasp_success'], r['grasp_success_ci95'])} | "
             f"{_pct(r['action_efficiency'], r['action_efficiency_ci95'])} | "
             f"{_pct(r['vpg_grasp_success'])} / {_pct(r['vpg_action_efficiency'])} | "
-            f"{r['mean_actions']:.1f} | {r['mean_pushes']:.2f} | {r['decision_ms']:.1f} | {pub} |")
+            f"{r['mean_actions']:.1f} | {r['mean_pushes']:.2f} | {r['mean_lost']:.2f} | "
+            f"{r['decision_ms']:.1f} | {pub} |")
     return "\n".join(lines)
 
 
 CSV_FIELDS = ("key", "label", "policy", "available", "reason", "episodes", "completion",
-              "completion_ci95",
+              "completion_ci95", "completion_paper",
               "grasp_success", "grasp_success_ci95", "action_efficiency",
               "action_efficiency_ci95", "vpg_grasp_success", "vpg_action_efficiency",
-              "mean_actions", "mean_pushes", "mean_lost", "decision_ms", "sim_errors", "failed_episodes",
+              "mean_actions", "mean_pushes", "mean_lost", "lost_by_grasp", "lost_by_push", "decision_ms", "sim_errors", "failed_episodes",
               "published_source", "published_completion", "published_grasp_success",
               "published_action_efficiency")
 

@@ -7,11 +7,11 @@ import os
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from pushgrasp.config import SimConfig  # noqa: E402
-from pushgrasp.geometry import direction_in_pixels, gripper_rectangle  # noqa: E402
+from pushgrasp.config import SimConfig
+from pushgrasp.geometry import direction_in_pixels, gripper_rectangle
 
 
 def draw_action(ax, action: dict, cfg: SimConfig, color="white", q=None, tau=None) -> None:

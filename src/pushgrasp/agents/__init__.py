@@ -4,7 +4,7 @@ from pushgrasp.agents.base import Policy, make_action
 from pushgrasp.agents.oracle import OraclePolicy
 from pushgrasp.agents.random_policy import RandomPolicy
 
-__all__ = ["Policy", "make_action", "OraclePolicy", "RandomPolicy", "make_policy"]
+__all__ = ["OraclePolicy", "Policy", "RandomPolicy", "make_action", "make_policy"]
 
 
 def make_policy(name: str, **kwargs) -> Policy:

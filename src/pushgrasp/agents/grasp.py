@@ -1,11 +1,13 @@
 """The dual-branch grasp agent (paper §2.2): position FCN → pixel, angle actor on the patch → θ,
 angle critic → Q of the decision (kept in ``last_decision`` for the push gate, Q < τ).
 
-Greedy at evaluation. Two heightmap-only rules wrap the argmax (documented decisions, both
+Greedy at evaluation. Heightmap-only rules wrap the argmax (documented decisions, all
 off-able): pixels no higher than ``OCCUPIED_HEIGHT`` (empty table) are never chosen while any
-block is visible, and after a failed grasp the pixels within ``avoid_radius`` of it are avoided
+block is visible; after a failed grasp the pixels within ``avoid_radius`` of it are avoided
 until the next successful grasp — a deterministic policy would otherwise repeat an identical
-failing grasp on an unchanged scene until the episode is truncated.
+failing grasp on an unchanged scene until the episode is truncated; and with ``centre`` the
+greedy grasp is moved along its closing axis onto the middle of what the fingers would close
+on (`agents.centring`), with θ kept and the patch and Q taken at the moved pixel.
 
 Exploration (training only): ε-greedy over the occupied pixels and Gaussian noise of std
 ``angle_noise`` (rad) on θ (TD3's exploration noise).
@@ -17,6 +19,7 @@ import numpy as np
 import torch
 
 from pushgrasp.agents.base import make_action
+from pushgrasp.agents.centring import centre_grasp
 from pushgrasp.config import PATCH_SIZE, SimConfig
 from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angle
 from pushgrasp.models import GraspNets, normalize_heights
@@ -37,7 +40,8 @@ class DualBranchGraspPolicy:
 
     def __init__(self, nets: GraspNets | None = None, weights=None, epsilon: float = 0.0,
                  angle_noise: float = 0.0, avoid_failed: bool = True, avoid_radius: int = 2,
-                 mask_table: bool = True, sim: SimConfig | None = None, name: str | None = None):
+                 mask_table: bool = True, centre: bool = True, sim: SimConfig | None = None,
+                 name: str | None = None):
         from pushgrasp.weights import load_weights
 
         self.nets = nets if nets is not None else GraspNets()
@@ -47,6 +51,7 @@ class DualBranchGraspPolicy:
         self.cfg = sim or SimConfig()
         self.epsilon, self.angle_noise = float(epsilon), float(angle_noise)
         self.avoid_failed, self.avoid_radius, self.mask_table = avoid_failed, avoid_radius, mask_table
+        self.centre = centre
         if name:
             self.name = name
         self.rng = np.random.default_rng(0)
@@ -92,6 +97,12 @@ class DualBranchGraspPolicy:
             theta = float(np.mod(theta + self.rng.normal(0, self.angle_noise) + np.pi / 2, np.pi)
                           - np.pi / 2)
             code = encode_grasp_angle(theta)
+        if self.centre and not explore:
+            moved = centre_grasp(hm, pixel, theta, self.cfg)
+            if not np.array_equal(moved, pixel):
+                pixel = moved
+                patch = crop_patch(hm, pixel, PATCH_SIZE)
+                pt = normalize_heights(patch)[None, None]
         q = float(self.nets.critic.q(pt, torch.as_tensor(code, dtype=torch.float32)[None])[0])
         score = float(scores[pixel[0], pixel[1]])
         return {"pixel": pixel, "theta": theta, "code": code, "q": q, "patch": patch,

@@ -7,7 +7,7 @@ dependencies load only when it is asked for.
 from __future__ import annotations
 
 import importlib
-from typing import Callable
+from collections.abc import Callable
 
 _BUILTIN: dict[str, tuple[str, dict]] = {
     "oracle": ("pushgrasp.agents.oracle:OraclePolicy", {}),

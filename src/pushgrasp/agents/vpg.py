@@ -307,6 +307,18 @@ def build(name: str = "vpg", weights=None, threshold=None, **kw) -> VPGPolicy:
     return VPGPolicy(weights=path, grasp_only=(name == "vpg-grasp-only"), name=name, **kw)
 
 
-__all__ = ["VPGNets", "VPGPolicy", "build", "rotate_maps", "rotation_yaw", "grasp_angle",
-           "push_angle", "candidate_masks", "best_action", "action_of", "changed_pixels",
-           "scene_changed", "NUM_ROTATIONS"]
+__all__ = [
+    "NUM_ROTATIONS",
+    "VPGNets",
+    "VPGPolicy",
+    "action_of",
+    "best_action",
+    "build",
+    "candidate_masks",
+    "changed_pixels",
+    "grasp_angle",
+    "push_angle",
+    "rotate_maps",
+    "rotation_yaw",
+    "scene_changed",
+]

@@ -61,9 +61,17 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from pushgrasp.agents.vpg import (CHANGE_HEIGHT, CHANGE_PIXELS, GRASP, PUSH, VPGNets, action_of,
-                                  best_action, candidate_masks, changed_pixels,  # noqa: F401
-                                  scene_changed)
+from pushgrasp.agents.vpg import (
+    CHANGE_HEIGHT,
+    CHANGE_PIXELS,
+    GRASP,
+    PUSH,
+    VPGNets,
+    action_of,
+    best_action,
+    candidate_masks,
+    scene_changed,
+)
 from pushgrasp.config import TEST_SEED_START, ConfigError, SimConfig
 
 VARIANTS = ("vpg", "vpg-grasp-only")
@@ -100,7 +108,7 @@ class VPGTrainConfig:
     seed: int = 0
     width: int = 24
 
-    def validate(self) -> "VPGTrainConfig":
+    def validate(self) -> VPGTrainConfig:
         if self.variant not in VARIANTS:
             raise ConfigError(f"variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
         if self.steps <= 0:

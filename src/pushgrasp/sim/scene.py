@@ -28,7 +28,7 @@ class BlockSet:
     rgb: np.ndarray  # (K, 3)
 
     @staticmethod
-    def sample(cfg: SimConfig, rng: np.random.Generator) -> "BlockSet":
+    def sample(cfg: SimConfig, rng: np.random.Generator) -> BlockSet:
         k = cfg.num_objects
         sides = rng.uniform(cfg.block_min_side, cfg.block_max_side, size=(k, 3))
         hue = rng.uniform(0, 1, size=k)

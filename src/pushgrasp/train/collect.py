@@ -40,7 +40,7 @@ class CollectConfig:
     workers: int = 2
     num_objects: int = 25
 
-    def validate(self) -> "CollectConfig":
+    def validate(self) -> CollectConfig:
         if self.episodes <= 0:
             raise ConfigError(f"episodes must be positive, got {self.episodes}")
         if self.seed_start < TRAIN_SEED_START or self.seed_start + self.episodes > TEST_SEED_START:

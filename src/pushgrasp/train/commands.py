@@ -89,7 +89,8 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
                  grasps: int, eval_episodes: int = 0, progress: bool = True,
                  pushes: int = 0) -> dict:
     """collect → pretrain → train grasp (→ train push when pushes > 0) from scratch; writes the
-    weights + cards into out_dir and a timing summary pipeline.json."""
+    weights + cards into out_dir, each stage's logs and checkpoints under out_dir/logs/, and a
+    timing summary pipeline.json."""
     from pushgrasp.train.collect import CollectConfig, collect
     from pushgrasp.train.grasp_rl import GraspRLConfig, run_grasp_rl
     from pushgrasp.train.pretrain import PretrainConfig, run_pretrain
@@ -104,19 +105,20 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     times["collect_s"] = time.perf_counter() - t0
     t = time.perf_counter()
     pre = str(out / "pretrained.safetensors")
-    run_pretrain(data, pre, PretrainConfig(epochs=epochs), run_dir="runs/pretrain",
+    run_pretrain(data, pre, PretrainConfig(epochs=epochs), run_dir=str(out / "logs" / "pretrain"),
                  command=cmd, progress=progress)
     times["pretrain_s"] = time.perf_counter() - t
     t = time.perf_counter()
     gr = str(out / "grasp.safetensors")
-    run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps), "runs/grasp", data,
+    run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps), str(out / "logs" / "grasp"), data,
                  command=cmd, progress=progress)
     times["train_grasp_s"] = time.perf_counter() - t
     if pushes > 0:
         from pushgrasp.train.push_rl import PushRLConfig, run_push_rl
 
         t = time.perf_counter()
-        run_push_rl(gr, str(out / "push.safetensors"), PushRLConfig(pushes=pushes), "runs/push",
+        run_push_rl(gr, str(out / "push.safetensors"), PushRLConfig(pushes=pushes),
+                    str(out / "logs" / "push"),
                     command=cmd, progress=progress)
         times["train_push_s"] = time.perf_counter() - t
     times["total_s"] = time.perf_counter() - t0

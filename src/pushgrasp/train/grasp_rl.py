@@ -30,7 +30,7 @@ from torch import nn
 from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError, SimConfig
 from pushgrasp.models import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT, angle_reward, position_reward
-from pushgrasp.train.td3 import TD3, TD3Config, ReplayBuffer, position_update
+from pushgrasp.train.td3 import TD3, ReplayBuffer, TD3Config, position_update
 
 
 @dataclass

@@ -72,7 +72,7 @@ def d4_transform(hm: np.ndarray, pixel: np.ndarray, yaw: np.ndarray, k: int, fli
     θ → −θ (mod π).
     """
     n = hm.shape[-1]
-    hm, p, y = hm, pixel.astype(np.int64).copy(), yaw.astype(np.float64).copy()
+    p, y = pixel.astype(np.int64).copy(), yaw.astype(np.float64).copy()
     if flip:
         hm = hm[..., ::-1]
         p[:, 1] = n - 1 - p[:, 1]
@@ -289,7 +289,7 @@ def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, wri
             nets.train()
     bar.close()
     metrics = {"steps": step, "wall_s": time.perf_counter() - t0, "history": history,
-               "train_examples": int(len(train_idx)), "val_examples": int(len(val_idx))}
+               "train_examples": len(train_idx), "val_examples": len(val_idx)}
     if len(val_idx):
         metrics["val"] = history[-1]["val"] if history else evaluate_split(nets, data, val_idx, cfg)
     nets.eval()
