@@ -83,8 +83,11 @@ def test_push_actor_direction_moves_lone_block_that_way(phi):
     d = np.array([np.cos(phi), np.sin(phi)])
     start_xy = np.array([0.0, 0.0])
     block_xy = start_xy + 0.035 * d
+    # the block faces the pusher square on: an oblique contact would deflect it by physics,
+    # whatever the actor said
+    quat = [np.cos(phi / 2), 0, 0, np.sin(phi / 2)]
     env.reset(seed=0, options={"scene": {"half_sizes": [[0.015, 0.015, 0.015]],
-                                         "poses": [[*block_xy, 0.015, 1, 0, 0, 0]]}})
+                                         "poses": [[*block_xy, 0.015, *quat]]}})
     from pushgrasp.geometry import world_to_pixel_index
 
     pixel = world_to_pixel_index(start_xy, env.sim_cfg)

@@ -29,6 +29,15 @@ class GripperConfig:
     finger_force: float = 20.0
     """Force limit of the finger actuator (N); DESIGN.md measured ≥ 15 N as necessary."""
     finger_friction: float = 1.5
+    finger_kp: float = 2000.0
+    """Position-servo gain of each finger (N/m)."""
+    finger_damping: float = 25.0
+    """Viscous damping of each finger slide (N·s/m). The fingers close no faster than
+    finger_force / finger_damping (0.8 m/s), so a finger that slips off a block's top edge
+    does not snap shut and fling a neighbour off the table: with the first version's 5 N·s/m
+    (4 m/s) that caused most lost blocks. Chosen on validation seeds (900 000+, training
+    range) from 5, 10, 25 and 100: 25 lost no block and kept grasp success highest of the
+    damped settings; 100 (0.2 m/s) let blocks slip during the slow close."""
     grasp_depth: float = 0.020
     """How far below the heightmap value at the pixel the fingertips descend."""
     min_tip_height: float = 0.004

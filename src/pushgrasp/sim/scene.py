@@ -80,13 +80,13 @@ def build_mjcf(cfg: SimConfig, blocks: BlockSet) -> str:
         group="3" mass="0.5" contype="0" conaffinity="0"/>
       <body name="finger_l" gravcomp="1">
         <joint name="finger_l" type="slide" axis="-1 0 0" range="0 {g.finger_travel}"
-          damping="5"/>
+          damping="{g.finger_damping}"/>
         <geom name="finger_l" class="finger" size="{t / 2} {w / 2} {length / 2}"
           pos="{-t / 2} 0 {length / 2}"/>
       </body>
       <body name="finger_r" gravcomp="1">
         <joint name="finger_r" type="slide" axis="1 0 0" range="0 {g.finger_travel}"
-          damping="5"/>
+          damping="{g.finger_damping}"/>
         <geom name="finger_r" class="finger" size="{t / 2} {w / 2} {length / 2}"
           pos="{t / 2} 0 {length / 2}"/>
       </body>
@@ -99,9 +99,9 @@ def build_mjcf(cfg: SimConfig, blocks: BlockSet) -> str:
     <position name="gy" joint="gy" kp="3000" ctrlrange="-5 5" forcerange="-60 60"/>
     <position name="gz" joint="gz" kp="3000" ctrlrange="-1 5" forcerange="-40 40"/>
     <position name="gyaw" joint="gyaw" kp="300" ctrlrange="-20 20"/>
-    <position name="finger_l" joint="finger_l" kp="2000" forcerange="-{g.finger_force} {g.finger_force}"
+    <position name="finger_l" joint="finger_l" kp="{g.finger_kp}" forcerange="-{g.finger_force} {g.finger_force}"
       ctrlrange="-0.01 {g.finger_travel}"/>
-    <position name="finger_r" joint="finger_r" kp="2000" forcerange="-{g.finger_force} {g.finger_force}"
+    <position name="finger_r" joint="finger_r" kp="{g.finger_kp}" forcerange="-{g.finger_force} {g.finger_force}"
       ctrlrange="-0.01 {g.finger_travel}"/>
   </actuator>
 </mujoco>
