@@ -19,6 +19,19 @@ def test_evaluate_writes_json(tmp_path, capsys):
     assert "completion" in capsys.readouterr().out
 
 
+def test_evaluate_records_its_metrics_in_a_model_card(tmp_path):
+    card = tmp_path / "oracle.json"
+    card.write_text(json.dumps({"name": "oracle", "metrics": {"training": {"steps": 3}}}))
+    assert main(["evaluate", "--policy", "oracle", "--episodes", "2", "--objects", "1",
+                 "--workers", "1", "--card", str(card)]) == 0
+    data = json.loads(card.read_text())
+    test = data["metrics"]["test"]["oracle"]
+    assert test["episodes"] == 2 and "per_episode" not in test
+    assert test["command"].startswith("pushgrasp evaluate --policy oracle")
+    assert data["metrics"]["training"] == {"steps": 3} and data["name"] == "oracle"
+    assert main(["evaluate", "--episodes", "1", "--card", str(tmp_path / "none.json")]) == 2
+
+
 def test_demo_writes_animation_and_summary(tmp_path):
     assert main(["demo", "--policy", "oracle", "--objects", "2", "--seed", "4",
                  "--out", str(tmp_path)]) == 0

@@ -9,6 +9,7 @@ import argparse
 import datetime
 import json
 import os
+import shlex
 import sys
 
 from pushgrasp.config import EPISODE_TIMEOUT_S, TEST_SEED_START, ConfigError
@@ -141,7 +142,7 @@ def cmd_evaluate(args) -> int:
                        executor=args.executor, ray_address=args.ray_address,
                        episode_timeout=args.episode_timeout)
     summary = summarize(records, policy=args.policy)
-    summary.update(seed_start=args.seed, command=" ".join(["pushgrasp"] + sys.argv[1:]),
+    summary.update(seed_start=args.seed, command=args.command_line,
                    executor=args.executor or ("inprocess" if args.workers == 1 else "processes"))
     print(format_row(summary))
     if summary["sim_errors"]:
@@ -149,6 +150,9 @@ def cmd_evaluate(args) -> int:
     if args.out:
         write_json(summary, args.out)
         print(f"wrote {args.out}")
+    if args.card:
+        _record_in_card(args.card, summary, args)
+        print(f"recorded the metrics in {args.card}")
     if summary["failed_episodes"]:
         seeds_failed = ", ".join(str(f["seed"]) for f in summary["failed"][:5])
         print(f"pushgrasp evaluate: {summary['failed_episodes']} of {len(records)} episode(s) "
@@ -156,6 +160,24 @@ def cmd_evaluate(args) -> int:
               f"{summary['failed'][0]['error']}", file=sys.stderr)
         return 1
     return 0
+
+
+def _record_in_card(card_file: str, summary: dict, args) -> None:
+    """Put an evaluation's metrics (not its per-episode records) into a model card, under
+    metrics.test[<policy>[@τ]], with the command that measured them."""
+    from pathlib import Path
+
+    from pushgrasp.weights import save_card
+
+    path = Path(card_file)
+    if path.suffix != ".json" or not path.is_file():
+        raise ConfigError(f"--card must name an existing model card (.json), got {card_file!r}")
+    with open(path) as f:
+        card = json.load(f)
+    key = args.policy + (f"@{args.threshold:g}" if args.threshold is not None else "")
+    metrics = {k: v for k, v in summary.items() if k not in ("per_episode", "failed")}
+    card.setdefault("metrics", {}).setdefault("test", {})[key] = metrics
+    save_card(card, path)
 
 
 def cmd_benchmark(args) -> int:
@@ -215,7 +237,7 @@ def cmd_sweep(args) -> int:
     print(table)
     with open(os.path.join(args.out, "sweep.md"), "w") as f:
         f.write(table + "\n")
-    write_json({"command": " ".join(["pushgrasp"] + sys.argv[1:]),
+    write_json({"command": args.command_line,
                 "rows": [{k: v for k, v in r.items() if k != "per_episode"} for r in rows]},
                os.path.join(args.out, "sweep.json"))
     png = viz.plot_sweep(rows, os.path.join(args.out, "sweep.png"))
@@ -313,6 +335,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
     executor_options(p)
     p.add_argument("--out", help="JSON file for the summary and per-episode records")
+    p.add_argument("--card", metavar="CARD.json",
+                   help="also record the metrics and this command in that model card")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("sweep", help="evaluate the full system over several thresholds τ")
@@ -363,6 +387,7 @@ _COMMAND_MODULES = ("pushgrasp.train.commands", "pushgrasp.baselines.commands")
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    args.command_line = "pushgrasp " + shlex.join(sys.argv[1:] if argv is None else argv)
     try:
         return int(args.func(args) or 0)
     except (ConfigError, ValueError, FileNotFoundError, ExecutorError) as err:
