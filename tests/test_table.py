@@ -66,3 +66,23 @@ def test_latency_benchmark_reports_a_ratio():
     assert r["vpg_ms"] > 0 and r["full_ms"] > 0
     assert r["ratio_vpg_over_ours"] == pytest.approx(r["vpg_ms"] / r["full_ms"])
     assert r["compared_with"] == "full" and r["note"]
+
+
+def test_table_rows_are_recorded_in_the_model_cards_of_their_weights(tmp_path):
+    import shutil
+
+    from pushgrasp.weights import shipped
+
+    weights = tmp_path / "grasp.safetensors"
+    shutil.copy(shipped("grasp"), weights)
+    shutil.copy(shipped("grasp").with_suffix(".json"), tmp_path / "grasp.json")
+    rows = [{"available": True, "policy": "grasp", "policy_kwargs": {"weights": str(weights)},
+             "label": "Grasp agent only", "completion": 0.5, "per_episode": [{"seed": 1}]},
+            {"available": True, "policy": "oracle", "policy_kwargs": {}, "label": "Oracle"},
+            {"available": False, "policy": "vpg", "policy_kwargs": {}, "label": "VPG"}]
+    written = table.record_in_cards(rows, "random", "pushgrasp table --episodes 2")
+    assert written == [str(tmp_path / "grasp.json")]
+    card = json.loads((tmp_path / "grasp.json").read_text())
+    entry = card["metrics"]["test"]["table random: Grasp agent only"]
+    assert entry["completion"] == 0.5 and "per_episode" not in entry
+    assert entry["command"] == "pushgrasp table --episodes 2"

@@ -32,6 +32,7 @@ with the reason, and the table goes on.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import time
@@ -260,8 +261,9 @@ def plot_table(results: list[dict], path, title: str = "") -> str:
 
 def make_table(episodes: int, suite: str = "random", workers: int | None = None,
                out: str = "results/table", objects: int | None = None, rows=None,
-               command: str = "", progress: bool = True) -> dict:
-    """Run the rows and write table.md, table.csv, table.json and table.png into `out`."""
+               command: str = "", progress: bool = True, cards: bool = False) -> dict:
+    """Run the rows and write table.md, table.csv, table.json and table.png into `out`; with
+    cards, also record each learned row's metrics in its weights' model card."""
     from pushgrasp.evaluate import write_json
 
     t = time.perf_counter()
@@ -275,7 +277,33 @@ def make_table(episodes: int, suite: str = "random", workers: int | None = None,
     write_json({"command": command, "suite": suite, "episodes": episodes, "objects": objects,
                 "workers": workers, "wall_s": time.perf_counter() - t, "rows": results}, files[2])
     plot_table(results, files[3], title=f"suite {suite}, {episodes} episodes per row")
+    if cards:
+        files += record_in_cards(results, suite, command)
     return {"markdown": md, "rows": results, "files": files}
+
+
+def record_in_cards(results: list[dict], suite: str, command: str) -> list[str]:
+    """Write each learned row's metrics (not its per-episode records) into the model card of
+    the weights it ran, under metrics.test["table <suite>: <label>"]; return the cards written."""
+    from pushgrasp.executors import EpisodeTask, weight_files
+    from pushgrasp.weights import save_card
+
+    written = []
+    for r in results:
+        if not r["available"]:
+            continue
+        weights = weight_files(EpisodeTask(r["policy"], r["policy_kwargs"])).get("weights")
+        card = weights.with_suffix(".json") if weights is not None else None
+        if card is None or not card.is_file():
+            continue
+        with open(card) as f:
+            data = json.load(f)
+        metrics = {k: v for k, v in r.items() if k not in ("per_episode", "failed", "per_scene")}
+        data.setdefault("metrics", {}).setdefault("test", {})[f"table {suite}: {r['label']}"] = {
+            **metrics, "command": command}
+        save_card(data, card)
+        written.append(str(card))
+    return written
 
 
 # --------------------------------------------------------------------------- latency

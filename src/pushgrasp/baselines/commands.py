@@ -56,7 +56,7 @@ def cmd_table(args) -> int:
     rows = args.rows.split(",") if args.rows else None
     result = make_table(args.episodes, suite=args.suite, workers=args.workers, out=args.out,
                         objects=args.objects, rows=rows, command=_command_line(),
-                        progress=not args.quiet)
+                        progress=not args.quiet, cards=args.cards)
     print(result["markdown"])
     print(f"wrote {', '.join(result['files'])}")
     return 0
@@ -108,6 +108,8 @@ def add_commands(subparsers) -> None:
     s.add_argument("--objects", type=int, help="blocks per random scene (default 25)")
     s.add_argument("--rows", help="comma-separated policy keys to run (default: all rows)")
     s.add_argument("--out", default="results/table", help="folder for table.md/.csv/.json/.png")
+    s.add_argument("--cards", action="store_true",
+                   help="also record each learned row's metrics in its weights' model card")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_table)
 

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Every result in the README, from the shipped weights, on test seeds (1 000 000 onwards):
+# Table 1 on both suites, the full-system evaluations, the τ sweep, the oracle/random rows,
+# simulator speed and decision latency, and the pictures. About an hour on a 2-core CPU.
+#   scripts/reproduce.sh                 # everything
+#   EPISODES=20 scripts/reproduce.sh     # a quicker, noisier pass
+# Results go to results/, pictures to docs/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PG=${PG:-.venv/bin/pushgrasp}
+EP=${EPISODES:-100}
+SWEEP_EP=${SWEEP_EPISODES:-50}
+W=${WORKERS:-2}
+
+"$PG" table --episodes "$EP" --workers "$W" --out results/table
+"$PG" table --episodes 12 --suite challenging --workers "$W" --out results/table-challenging
+for tau in 0.7 0.8; do
+  "$PG" evaluate --policy full --threshold "$tau" --episodes "$EP" --workers "$W" \
+    --out "results/full_$tau.json"
+done
+"$PG" sweep --thresholds 0.5,0.6,0.7,0.8,0.9 --episodes "$SWEEP_EP" --workers "$W" --out results/sweep
+for p in oracle random; do
+  "$PG" evaluate --policy "$p" --episodes 50 --workers "$W" --out "results/$p.json"
+done
+"$PG" benchmark --out results/benchmark.json
+"$PG" latency --decisions 30 --out results/latency.json
+"$PG" explain --policy full --seed 1000007 --out docs/fig4_decisions.png
+"$PG" explain --policy grasp --seed 1000003 --steps 1,10,20 --out docs/decision_grasp.png
+"$PG" demo --seed 1000007 --out docs/demo
+cp results/table/table.png docs/table.png
+cp results/table-challenging/table.png docs/table-challenging.png
+cp results/sweep/sweep.png docs/sweep.png
