@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every result in the README, from the shipped weights, on test seeds (1 000 000 onwards):
 # Table 1 on both suites, the full-system evaluations, the τ sweep, the oracle/random rows,
-# simulator speed and decision latency, and the pictures. About an hour on a 2-core CPU.
+# simulator speed and decision latency, and the pictures. About 40 minutes on a 2-core CPU.
 #   scripts/reproduce.sh                 # everything
 #   EPISODES=20 scripts/reproduce.sh     # a quicker, noisier pass
 # Results go to results/, pictures to docs/.
@@ -12,16 +12,26 @@ EP=${EPISODES:-100}
 SWEEP_EP=${SWEEP_EPISODES:-50}
 W=${WORKERS:-2}
 
-"$PG" table --episodes "$EP" --workers "$W" --out results/table
+"$PG" table --episodes "$EP" --workers "$W" --out results/table --cards
 "$PG" table --episodes 12 --suite challenging --workers "$W" --out results/table-challenging
 for tau in 0.7 0.8; do
   "$PG" evaluate --policy full --threshold "$tau" --episodes "$EP" --workers "$W" \
-    --out "results/full_$tau.json"
+    --out "results/full_$tau.json" --card src/pushgrasp/weights/push.json
 done
 "$PG" sweep --thresholds 0.5,0.6,0.7,0.8,0.9 --episodes "$SWEEP_EP" --workers "$W" --out results/sweep
 for p in oracle random; do
   "$PG" evaluate --policy "$p" --episodes 50 --workers "$W" --out "results/$p.json"
 done
+for p in pretrained grasp; do
+  "$PG" evaluate --policy "$p" --episodes "$EP" --workers "$W" --out "results/$p.json"
+done
+# learning curves need the training logs of a pipeline run (RUN=its --out-dir)
+RUN=${RUN:-runs/pipeline-v2}
+if [[ -d "$RUN/logs/grasp" ]]; then
+  "$PG" curves --eval pretrained=results/pretrained.json --eval grasp=results/grasp.json \
+    --run "$RUN/logs/grasp" --out docs/fig3ab_grasp_training.png \
+    --push-run "$RUN/logs/push" --push-out docs/fig3c_push_training.png
+fi
 "$PG" benchmark --out results/benchmark.json
 "$PG" latency --decisions 30 --out results/latency.json
 "$PG" explain --policy full --seed 1000007 --out docs/fig4_decisions.png

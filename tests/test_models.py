@@ -1,7 +1,6 @@
 """Networks, angle encoding, weights I/O and the grasp policy's input checks."""
 
 import pickle
-import time
 
 import numpy as np
 import pytest
@@ -106,7 +105,7 @@ def test_policy_rejects_bad_heightmaps():
         pol.act({}, {})
 
 
-def test_policy_decision_records_q_avoids_failures_and_is_fast():
+def test_policy_decision_records_q_and_avoids_failed_pixels():
     pol = _policy()
     pol.reset(0)
     hm = np.zeros((100, 100), np.float32)
@@ -120,13 +119,7 @@ def test_policy_decision_records_q_avoids_failures_and_is_fast():
     first = tuple(d["pixel"])
     pol.act({"heightmap": hm}, {"primitive": 0, "grasp_success": False})
     assert max(abs(np.array(pol.last_decision["pixel"]) - first)) > pol.avoid_radius
-    torch.set_num_threads(1)
-    times = []
-    for _ in range(20):
-        t = time.perf_counter()
-        pol.decide(hm)
-        times.append(time.perf_counter() - t)
-    assert 1000 * min(times) < 25  # ≈ 5 ms on an idle core; generous for a shared CI machine
+    # decision time is measured by `pushgrasp latency`, not asserted here
 
 
 @pytest.mark.parametrize("name", ["pretrained", "grasp"])

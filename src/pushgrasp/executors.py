@@ -155,7 +155,7 @@ class EpisodeWorker:
         if threads and "torch" in sys.modules:  # policies without torch start faster
             sys.modules["torch"].set_num_threads(threads)
 
-    def _maybe_crash(self, seed: int) -> None:
+    def _inject_faults(self, seed: int) -> None:
         while seed in self.task.hang_seeds:
             time.sleep(60)
         if seed not in self.task.crash_seeds:
@@ -172,7 +172,7 @@ class EpisodeWorker:
         from pushgrasp.evaluate import run_episode
         from pushgrasp.scenes import scene_options
 
-        self._maybe_crash(seed)
+        self._inject_faults(seed)
         scene = self.task.scenes.get(seed)
         if scene is None:
             return run_episode(self.env, self.policy, seed)
