@@ -192,7 +192,20 @@ def _attempts_exhausted(seed: int, attempts: int, why: str) -> Outcome:
 
 
 # --------------------------------------------------------------------------- executors
-class InProcessExecutor:
+class _Executor:
+    """Executors are context managers; close() releases their workers (nothing by default)."""
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class InProcessExecutor(_Executor):
     """Episodes one after another in this process (no isolation: a crash ends the caller)."""
 
     name = "inprocess"
@@ -221,14 +234,6 @@ class InProcessExecutor:
             if threads and "torch" in sys.modules:
                 sys.modules["torch"].set_num_threads(threads)
 
-    def close(self) -> None:
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def _process_main(conn, task: EpisodeTask) -> None:
@@ -265,7 +270,7 @@ class _Proc:
         self.timed_out = False
 
 
-class ProcessExecutor:
+class ProcessExecutor(_Executor):
     """Local worker processes (``spawn``), each building env + policy once.
 
     A worker that dies is replaced; its episode is retried up to ``retries`` times. A worker
@@ -393,14 +398,6 @@ class ProcessExecutor:
                 p.timed_out = True
                 p.proc.kill()
 
-    def close(self) -> None:
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def _check_reachable(address: str, timeout: float = 5.0) -> None:
@@ -417,7 +414,7 @@ def _check_reachable(address: str, timeout: float = 5.0) -> None:
         raise ConnectionError(f"nothing answers at {hostport} ({err.strerror or err})") from None
 
 
-class RayExecutor:
+class RayExecutor(_Executor):
     """Ray actors (one CPU each), on the cluster at ``address`` / ``RAY_ADDRESS``, else on a
     local Ray instance started here (and stopped by :meth:`close`)."""
 
@@ -533,12 +530,6 @@ class RayExecutor:
         if self.ray.is_initialized() and self._started:
             self.ray.shutdown()
         self._started = False
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def make_executor(name: str | None, workers: int | None = None, retries: int = 1,
