@@ -136,6 +136,8 @@ def cmd_evaluate(args) -> int:
         raise ConfigError(f"--episodes must be positive, got {args.episodes}")
     if args.workers is not None and args.workers <= 0:
         raise ConfigError(f"--workers must be positive, got {args.workers}")
+    if args.card and not (args.card.endswith(".json") and os.path.isfile(args.card)):
+        raise ConfigError(f"--card must name an existing model card (.json), got {args.card!r}")
     seeds = range(args.seed, args.seed + args.episodes)
     records = evaluate(args.policy, seeds, workers=args.workers,
                        policy_kwargs=_policy_kwargs(args), env_kwargs=_env_kwargs(args),
@@ -151,7 +153,10 @@ def cmd_evaluate(args) -> int:
         write_json(summary, args.out)
         print(f"wrote {args.out}")
     if args.card:
-        _record_in_card(args.card, summary, args)
+        from pushgrasp.weights import record_test_metrics
+
+        key = args.policy + (f"@{args.threshold:g}" if args.threshold is not None else "")
+        record_test_metrics(args.card, key, summary, args.command_line)
         print(f"recorded the metrics in {args.card}")
     if summary["failed_episodes"]:
         seeds_failed = ", ".join(str(f["seed"]) for f in summary["failed"][:5])
@@ -160,24 +165,6 @@ def cmd_evaluate(args) -> int:
               f"{summary['failed'][0]['error']}", file=sys.stderr)
         return 1
     return 0
-
-
-def _record_in_card(card_file: str, summary: dict, args) -> None:
-    """Put an evaluation's metrics (not its per-episode records) into a model card, under
-    metrics.test[<policy>[@τ]], with the command that measured them."""
-    from pathlib import Path
-
-    from pushgrasp.weights import save_card
-
-    path = Path(card_file)
-    if path.suffix != ".json" or not path.is_file():
-        raise ConfigError(f"--card must name an existing model card (.json), got {card_file!r}")
-    with open(path) as f:
-        card = json.load(f)
-    key = args.policy + (f"@{args.threshold:g}" if args.threshold is not None else "")
-    metrics = {k: v for k, v in summary.items() if k not in ("per_episode", "failed")}
-    card.setdefault("metrics", {}).setdefault("test", {})[key] = metrics
-    save_card(card, path)
 
 
 def cmd_benchmark(args) -> int:

@@ -32,7 +32,6 @@ with the reason, and the table goes on.
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 import time
@@ -286,7 +285,7 @@ def record_in_cards(results: list[dict], suite: str, command: str) -> list[str]:
     """Write each learned row's metrics (not its per-episode records) into the model card of
     the weights it ran, under metrics.test["table <suite>: <label>"]; return the cards written."""
     from pushgrasp.executors import EpisodeTask, weight_files
-    from pushgrasp.weights import save_card
+    from pushgrasp.weights import record_test_metrics
 
     written = []
     for r in results:
@@ -296,12 +295,7 @@ def record_in_cards(results: list[dict], suite: str, command: str) -> list[str]:
         card = weights.with_suffix(".json") if weights is not None else None
         if card is None or not card.is_file():
             continue
-        with open(card) as f:
-            data = json.load(f)
-        metrics = {k: v for k, v in r.items() if k not in ("per_episode", "failed", "per_scene")}
-        data.setdefault("metrics", {}).setdefault("test", {})[f"table {suite}: {r['label']}"] = {
-            **metrics, "command": command}
-        save_card(data, card)
+        record_test_metrics(card, f"table {suite}: {r['label']}", r, command)
         written.append(str(card))
     return written
 

@@ -52,6 +52,23 @@ def save_card(card: dict, path) -> None:
     os.replace(tmp, path)
 
 
+RECORD_LEFT_OUT = ("per_episode", "failed", "per_scene")
+"""Summary keys too bulky for a model card (the results JSON keeps them)."""
+
+
+def record_test_metrics(card_file, key: str, summary: dict, command: str) -> None:
+    """Put an evaluation's metrics (without per-episode records) and the command that measured
+    them into a model card, under metrics.test[key]; ValueError if the card does not exist."""
+    path = Path(card_file)
+    if path.suffix != ".json" or not path.is_file():
+        raise ValueError(f"model card {str(card_file)!r} is not an existing .json file")
+    with open(path) as f:
+        card = json.load(f)
+    metrics = {k: v for k, v in summary.items() if k not in RECORD_LEFT_OUT}
+    card.setdefault("metrics", {}).setdefault("test", {})[key] = {**metrics, "command": command}
+    save_card(card, path)
+
+
 def read_tensors(path) -> dict[str, torch.Tensor]:
     """Read every tensor of a safetensors file; ValueError if absent, corrupt or not safetensors."""
     from safetensors.torch import load_file
