@@ -186,7 +186,7 @@ def test_collect_resumes_from_saved_episodes_without_replaying_them(tmp_path, mo
     out = tmp_path / "resumed.npz"
     parts = str(out) + ".parts"
     (tmp_path / "resumed.npz.parts").mkdir()
-    C._init(2)
+    C._init(C.CollectConfig(num_objects=2))
     C._save_part(parts, 0, C.collect_episode(0))
     real = C.collect_episode
 

@@ -12,7 +12,7 @@ import os
 import shlex
 import sys
 
-from pushgrasp.config import EPISODE_TIMEOUT_S, TEST_SEED_START, ConfigError
+from pushgrasp.config import EPISODE_TIMEOUT_S, SCENE_FAMILIES, TEST_SEED_START, ConfigError
 from pushgrasp.executors import ExecutorError
 
 
@@ -72,12 +72,33 @@ def _parse_sim(items) -> dict:
 
 
 def _env_kwargs(args) -> dict:
-    if args.objects is not None and args.objects <= 0:
-        raise ConfigError(f"--objects must be positive, got {args.objects}")
+    objects = getattr(args, "objects", None)
+    if objects is not None and objects <= 0:
+        raise ConfigError(f"--objects must be positive, got {objects}")
     kwargs = _parse_sim(getattr(args, "sim", None))
-    if args.objects is not None:
-        kwargs["num_objects"] = args.objects
+    if objects is not None:
+        kwargs["num_objects"] = objects
     return kwargs
+
+
+def _jobs(args, episodes: int, seed_start: int):
+    """The episodes that --family / --layout / --scenes (or demo's --scene) ask for, every
+    scene file validated before anything runs (see evaluate.evaluation_jobs)."""
+    from pathlib import Path
+
+    from pushgrasp.evaluate import evaluation_jobs
+
+    layout, paths = getattr(args, "layout", None), getattr(args, "scenes", None)
+    scene = getattr(args, "scene", None)
+    if scene is not None:  # one file, or a shipped name (no suffix), like scenes.load
+        if os.path.isdir(scene):
+            raise ConfigError(f"--scene {scene!r} is a folder; give one scene file")
+        if os.path.exists(scene) or Path(scene).suffix:
+            paths = scene
+        else:
+            layout = scene
+    return evaluation_jobs(episodes, seed_start, family=getattr(args, "family", None),
+                           layout=layout, scenes=paths, env_kwargs=_env_kwargs(args))
 
 
 def cmd_demo(args) -> int:
@@ -85,14 +106,17 @@ def cmd_demo(args) -> int:
     from pushgrasp import viz
     from pushgrasp.agents import make_policy
     from pushgrasp.env import ClutterEnv
-    from pushgrasp.evaluate import format_row, run_episode, summarize
+    from pushgrasp.evaluate import format_row, run_episode
 
     name = args.policy or _default_demo_policy()
+    seed = (args.seed if args.seed is not None
+            else TEST_SEED_START + int.from_bytes(os.urandom(3), "big"))
+    jobs = _jobs(args, 1, seed)
+    env_kwargs, options = jobs.episode(seed)
+    env = ClutterEnv(**env_kwargs)
+    policy = make_policy(name, **_policy_kwargs(args))
     out = args.out or f"pushgrasp-demo-{datetime.datetime.now():%Y%m%d-%H%M%S}"
     os.makedirs(out, exist_ok=True)
-    env = ClutterEnv(**_env_kwargs(args))
-    policy = make_policy(name, **_policy_kwargs(args))
-    seed = args.seed if args.seed is not None else TEST_SEED_START + int.from_bytes(os.urandom(3), "big")
     frames = []
     step = [0]
 
@@ -111,13 +135,14 @@ def cmd_demo(args) -> int:
                                 f"step {step[0]}: {kind.strip()} → {result}"))
         before[:] = [env.render(), obs["heightmap"]]
 
-    print(f"pushgrasp demo: policy={name} objects={env.sim_cfg.num_objects} seed={seed}")
+    print(f"pushgrasp demo: policy={name} objects={env.sim_cfg.num_objects} seed={seed} "
+          f"scenes={jobs.suite}")
     policy.reset(seed)
-    env.reset(seed=seed)
+    env.reset(seed=seed, options=options)
     first = env.render()
     before = [first, env.heightmap]
-    record = run_episode(env, policy, seed, on_step=on_step)
-    summary = summarize([record], policy=name)
+    record = run_episode(env, policy, seed, on_step=on_step, options=options)
+    summary = jobs.summarize([record], policy=name)
     print(format_row(summary))
     gif = viz.save_animation(frames, os.path.join(out, "episode.gif"))
     text = (f"{name}, seed {seed}: {record.successes}/{record.grasps} grasps succeeded, "
@@ -130,7 +155,7 @@ def cmd_demo(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from pushgrasp.evaluate import evaluate, format_row, summarize, write_json
+    from pushgrasp.evaluate import format_row, write_json
 
     if args.episodes <= 0:
         raise ConfigError(f"--episodes must be positive, got {args.episodes}")
@@ -138,14 +163,14 @@ def cmd_evaluate(args) -> int:
         raise ConfigError(f"--workers must be positive, got {args.workers}")
     if args.card and not (args.card.endswith(".json") and os.path.isfile(args.card)):
         raise ConfigError(f"--card must name an existing model card (.json), got {args.card!r}")
-    seeds = range(args.seed, args.seed + args.episodes)
-    records = evaluate(args.policy, seeds, workers=args.workers,
-                       policy_kwargs=_policy_kwargs(args), env_kwargs=_env_kwargs(args),
+    jobs = _jobs(args, args.episodes, args.seed)
+    records = jobs.run(args.policy, workers=args.workers, policy_kwargs=_policy_kwargs(args),
                        executor=args.executor, ray_address=args.ray_address,
                        episode_timeout=args.episode_timeout)
-    summary = summarize(records, policy=args.policy)
+    summary = jobs.summarize(records, policy=args.policy)
     summary.update(seed_start=args.seed, command=args.command_line,
                    executor=args.executor or ("inprocess" if args.workers == 1 else "processes"))
+    print(f"scenes: {jobs.suite}")
     print(format_row(summary))
     if summary["sim_errors"]:
         print(f"{summary['sim_errors']} episode(s) ended by a physics blow-up (sim_error)")
@@ -208,10 +233,11 @@ def cmd_sweep(args) -> int:
     kwargs = {"weights": args.weights} if args.weights else {}
     if args.workers is not None and args.workers <= 0:
         raise ConfigError(f"--workers must be positive, got {args.workers}")
+    jobs = _jobs(args, args.episodes, args.seed)
     with make_executor(args.executor, args.workers, ray_address=args.ray_address,
                        episode_timeout=args.episode_timeout) as executor:
-        rows = sweep(thresholds, args.episodes, workers=args.workers, seed_start=args.seed,
-                     policy_kwargs=kwargs, executor=executor)
+        rows = sweep(thresholds, args.episodes, workers=args.workers, policy_kwargs=kwargs,
+                     executor=executor, jobs=jobs)
     os.makedirs(args.out, exist_ok=True)
     lines = ["| τ | completion | grasp success | action efficiency | pushes / episode |",
              "|---|---|---|---|---|"]
@@ -224,7 +250,8 @@ def cmd_sweep(args) -> int:
     print(table)
     with open(os.path.join(args.out, "sweep.md"), "w") as f:
         f.write(table + "\n")
-    write_json({"command": args.command_line,
+    write_json({"command": args.command_line, "suite": jobs.suite,
+                "scene_files": list(jobs.files),
                 "rows": [{k: v for k, v in r.items() if k != "per_episode"} for r in rows]},
                os.path.join(args.out, "sweep.json"))
     png = viz.plot_sweep(rows, os.path.join(args.out, "sweep.png"))
@@ -240,10 +267,11 @@ def cmd_explain(args) -> int:
     from pushgrasp.explain import record_episode
 
     name = args.policy or _default_demo_policy()
-    env = ClutterEnv(**_env_kwargs(args))
+    env_kwargs, options = _jobs(args, 1, args.seed).episode(args.seed)
+    env = ClutterEnv(**env_kwargs)
     policy = make_policy(name, **_policy_kwargs(args))
     steps = [int(x) for x in _parse_floats(args.steps, "--steps")] if args.steps else None
-    rows, info = record_episode(env, policy, args.seed, steps=None)
+    rows, info = record_episode(env, policy, args.seed, steps=None, options=options)
     if steps is None:  # default: the first push (if any), the first and a late grasp
         pushes = [r for r in rows if r["outcome"] == "push"][:2]
         chosen = {rows[0]["step"], rows[len(rows) // 2]["step"], *(r["step"] for r in pushes)}
@@ -300,6 +328,21 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override a SimConfig field (repeatable), e.g. workspace_size=0.6 "
                             "or gripper.max_opening=0.07")
 
+    def scene_source_options(p, one_scene: bool = False):
+        g = p.add_mutually_exclusive_group()
+        g.add_argument("--family", choices=SCENE_FAMILIES,
+                       help="scene family of the generated scenes (default pile: random drops)")
+        if one_scene:
+            g.add_argument("--scene", metavar="FILE|NAME",
+                           help="place this arrangement: a scene JSON file or a shipped name "
+                                "(pushgrasp.scenes)")
+            return
+        g.add_argument("--layout", metavar="NAME",
+                       help="every episode on this shipped arrangement (pushgrasp.scenes)")
+        g.add_argument("--scenes", metavar="PATH",
+                       help="a scene JSON file or a folder of them: episode i uses file i mod n "
+                            "(sorted); all are validated before the first episode")
+
     def executor_options(p):
         p.add_argument("--executor", choices=["inprocess", "processes", "ray"],
                        help="where episodes run (default: processes; inprocess for --workers 1)")
@@ -313,6 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
     policy_options(p, None)
     p.add_argument("--seed", type=int, help="scene seed (default: a fresh test seed)")
     p.add_argument("--out", help="output folder (default: a new pushgrasp-demo-* folder)")
+    scene_source_options(p, one_scene=True)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("evaluate", help="run N test episodes and print the metrics")
@@ -324,6 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="JSON file for the summary and per-episode records")
     p.add_argument("--card", metavar="CARD.json",
                    help="also record the metrics and this command in that model card")
+    scene_source_options(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("sweep", help="evaluate the full system over several thresholds τ")
@@ -334,6 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     executor_options(p)
     p.add_argument("--weights", help="push weights instead of the shipped ones")
     p.add_argument("--out", default="results/sweep", help="folder for sweep.md/.json/.png")
+    scene_source_options(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("explain", help="picture of chosen decisions of one episode (Fig. 4)")
@@ -341,6 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=TEST_SEED_START)
     p.add_argument("--steps", help="comma-separated 1-based steps (default: a few of interest)")
     p.add_argument("--out", default="results/decisions.png")
+    scene_source_options(p, one_scene=True)
     p.set_defaults(func=cmd_explain)
 
     p = sub.add_parser("curves", help="learning curves (Fig. 3) from evaluations and runs")

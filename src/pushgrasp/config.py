@@ -61,6 +61,11 @@ class GripperConfig:
         return self.max_opening / 2
 
 
+SCENE_FAMILIES = ("pile", "dense", "packed", "mixture")
+"""Scene families (pushgrasp.sim.families): today's loose piles, VPG-like dense piles, packed
+clusters, and a per-episode mixture of the three for training."""
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """The simulated table, camera and block distribution."""
@@ -91,6 +96,16 @@ class SimConfig:
     """Attempts to re-drop blocks that settled outside the workspace."""
     escape_distance: float = 2.0
     """A block farther than this from the origin means the physics blew up."""
+    scene_family: str = "pile"
+    """How scenes are made: one of SCENE_FAMILIES (see pushgrasp.sim.families)."""
+    mixture_weights: tuple[float, float, float] = (0.2, 0.3, 0.5)
+    """Probabilities of pile, dense and packed scenes in the ``mixture`` family (training)."""
+    dense_max_side: float = 0.08
+    """Longest block side of a dense scene (at most one side per block exceeds block_max_side)."""
+    dense_square: float = 0.25
+    """Side of the square, centred on the workspace, into which dense scenes are dropped."""
+    packed_max_gap: float = 0.005
+    """Widest gap between neighbours in a packed cluster (narrower than a finger)."""
     gripper: GripperConfig = field(default_factory=GripperConfig)
 
     @property
@@ -116,6 +131,21 @@ class SimConfig:
             )
         if self.timestep <= 0:
             raise ConfigError(f"timestep must be positive, got {self.timestep}")
+        if self.scene_family not in SCENE_FAMILIES:
+            raise ConfigError(f"scene_family must be one of {', '.join(SCENE_FAMILIES)}, "
+                              f"got {self.scene_family!r}")
+        w = self.mixture_weights
+        if len(w) != 3 or any(not (x >= 0) for x in w) or sum(w) <= 0:
+            raise ConfigError(f"mixture_weights must be 3 non-negative numbers (pile, dense, "
+                              f"packed) with a positive sum, got {w}")
+        if not 0 <= self.packed_max_gap < self.gripper.finger_thickness:
+            raise ConfigError(f"packed_max_gap must lie in [0, finger_thickness), got "
+                              f"{self.packed_max_gap}")
+        if not self.block_max_side <= self.dense_max_side < self.gripper.max_opening * 2:
+            raise ConfigError(f"dense_max_side must lie in [block_max_side, 2 × max_opening), "
+                              f"got {self.dense_max_side}")
+        if not 0 < self.dense_square <= self.workspace_size:
+            raise ConfigError(f"dense_square must lie in (0, workspace_size], got {self.dense_square}")
         return self
 
 

@@ -7,7 +7,7 @@
 | Reward | 1 for a successful grasp, else 0 (the learning agents compute their own shaped rewards from `info`). |
 | Terminated | every block is off the table (grasped or lost). |
 | Truncated | `max_consecutive_failures` failed grasps in a row, the action cap `ceil(actions_per_object × num_objects) + max_consecutive_failures`, or a physics blow-up (`info["sim_error"]`). |
-| Info | `grasp_success`, `is_success` (table cleared), `primitive`, counts `grasps`, `successes`, `pushes`, `actions`, `picked`, `lost`, `consecutive_failures`, `end_reason`, `sim_error`, and `blocks`: ground truth of the blocks on the table (`ids`, `pixel` (n, 2) centre pixels, `yaw` closing yaw across the narrower side, `height` top above the table, `half_sizes`). |
+| Info | `grasp_success`, `is_success` (table cleared), `primitive`, counts `grasps`, `successes`, `pushes`, `actions`, `picked`, `lost`, `consecutive_failures`, `end_reason`, `sim_error`, `push_aborted` (after a step: the guarded push descent touched a block early and the push was called off), and `blocks`: ground truth of the blocks on the table (`ids`, `pixel` (n, 2) centre pixels, `yaw` closing yaw across the narrower side, `height` top above the table, `half_sizes`, `top_view` (H, W) index into these of the block each pixel sees, −1 for table), and `family`, the scene family of the episode. |
 | Arguments | `num_objects` (25), `sim` (a `SimConfig`), `episode` (an `EpisodeConfig`), `render_mode` ("rgb_array"). |
 
 ``reset(seed=s)`` fully determines the scene; ``reset(options={"scene": {"half_sizes": ...,
@@ -45,6 +45,12 @@ def closing_yaw(rot: np.ndarray, half_sizes: np.ndarray) -> np.ndarray:
         a = order[int(np.argmin(proj))]
         yaws[i] = math.atan2(r[1, a], r[0, a])
     return (yaws + np.pi / 2) % np.pi - np.pi / 2
+
+
+def make_family_env(family: str, sim: SimConfig | None = None, **kwargs) -> ClutterEnv:
+    """A ClutterEnv whose scenes come from `family` (the entry point of pushgrasp/<Family>-v0)."""
+    sim = dataclasses.replace(sim or SimConfig(), scene_family=family)
+    return ClutterEnv(sim=sim, **kwargs)
 
 
 class ClutterEnv(gym.Env):
@@ -103,6 +109,7 @@ class ClutterEnv(gym.Env):
         c = self._counts
         sim_error = None
         success = False
+        aborted = False
         try:
             if primitive == GRASP:
                 outcome = primitives.grasp(self.scene, self._heightmap, pixel, angle)
@@ -112,7 +119,7 @@ class ClutterEnv(gym.Env):
                 c["picked"] += len(outcome.removed)
                 c["consecutive_failures"] = 0 if success else c["consecutive_failures"] + 1
             else:
-                primitives.push(self.scene, self._heightmap, pixel, angle)
+                aborted = primitives.push(self.scene, self._heightmap, pixel, angle).aborted
                 c["pushes"] += 1
             c["lost"] += len(self.scene.remove_outside())
         except SimError as err:
@@ -134,6 +141,7 @@ class ClutterEnv(gym.Env):
         self._done = terminated or truncated
         info = self._info(grasp_success=success, primitive=primitive, end_reason=end_reason,
                           sim_error=sim_error)
+        info["push_aborted"] = aborted
         return self._obs(), float(success), terminated, truncated, info
 
     def render(self):
@@ -159,12 +167,12 @@ class ClutterEnv(gym.Env):
         tops = self.scene.block_tops()[ids]
         return {"ids": ids, "pixel": world_to_pixel_index(pos[:, :2], self.sim_cfg),
                 "xy": pos[:, :2], "yaw": closing_yaw(rot, half), "height": tops,
-                "half_sizes": half}
+                "half_sizes": half, "top_view": self.camera.top_boxes(pos, rot, half)}
 
     def _info(self, grasp_success: bool, primitive, end_reason=None, sim_error=None) -> dict:
         c = self._counts
         return {**c, "grasp_success": bool(grasp_success), "primitive": primitive,
-                "num_objects": self._num_objects,
+                "num_objects": self._num_objects, "family": self.scene.family,
                 "is_success": bool(c["picked"] == self._num_objects),
                 "end_reason": end_reason, "sim_error": sim_error, "blocks": self.block_truth()}
 

@@ -38,7 +38,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -72,6 +72,8 @@ class EpisodeRecord:
     """Blocks that left the workspace during a grasp (a neighbour squeezed out or knocked off)."""
     lost_by_push: int = 0
     """Blocks that left the workspace during a push."""
+    family: str | None = None
+    """The scene family the env drew this episode from (info["family"])."""
 
     @property
     def table_emptied(self) -> bool:
@@ -159,7 +161,7 @@ def run_episode(env, policy, seed: int, on_step=None, options: dict | None = Non
         end_reason=info["end_reason"] or CLEARED, sim_error=info["sim_error"],
         seconds=time.perf_counter() - start,
         decision_ms=1000 * decide / max(info["actions"], 1),
-        lost_by_grasp=lost[0], lost_by_push=lost[1])
+        lost_by_grasp=lost[0], lost_by_push=lost[1], family=info.get("family"))
 
 
 def evaluate(policy_name: str, seeds, workers: int | None = None, policy_kwargs=None,
@@ -215,6 +217,103 @@ def evaluate(policy_name: str, seeds, workers: int | None = None, policy_kwargs=
 
 def test_seeds(episodes: int, start: int = TEST_SEED_START) -> list[int]:
     return list(range(start, start + episodes))
+
+
+# --------------------------------------------------------------------------- what to run
+@dataclass(frozen=True)
+class Jobs:
+    """Episodes to run: one seed each, the env kwargs every worker builds its env from, and the
+    arrangement placed on each seed (none for generated scenes)."""
+
+    suite: str
+    """What the scenes are: a scene family, ``layout NAME``, ``challenging`` or a path."""
+    seeds: tuple[int, ...]
+    env_kwargs: dict = field(default_factory=dict)
+    scenes: dict = field(default_factory=dict)
+    """{seed: arrangement (pushgrasp.scenes format)}."""
+    files: tuple[str, ...] = ()
+    """The scene files that episodes cycle through, in order."""
+
+    def run(self, policy_name: str, **kwargs) -> list[EpisodeRecord]:
+        """`evaluate` on these episodes (kwargs: workers, policy_kwargs, executor, ...)."""
+        return evaluate(policy_name, self.seeds, env_kwargs=self.env_kwargs, scenes=self.scenes,
+                        **kwargs)
+
+    def episode(self, seed: int) -> tuple[dict, dict | None]:
+        """(ClutterEnv kwargs, reset options) of one episode, to run it by hand (demo)."""
+        from pushgrasp.scenes import episode_setup
+
+        scene = self.scenes.get(seed)
+        return (dict(self.env_kwargs), None) if scene is None else episode_setup(scene,
+                                                                               self.env_kwargs)
+
+    def summarize(self, records: list[EpisodeRecord], policy: str = "") -> dict:
+        """`summarize` plus the suite and, for arrangements, the files and per-scene stats."""
+        s = summarize(records, policy)
+        s["suite"] = self.suite
+        if self.scenes:
+            s["scene_files"] = list(self.files)
+            s["per_scene"] = per_scene(records, self.scenes)
+        return s
+
+
+def evaluation_jobs(episodes: int, seed_start: int = TEST_SEED_START, *, family: str | None = None,
+                    layout: str | None = None, scenes=None, env_kwargs: dict | None = None,
+                    suite: str | None = None) -> Jobs:
+    """The episodes of ``--family`` (a scene family of SimConfig), ``--layout`` (one shipped
+    arrangement, every episode) or ``--scenes`` (a scene file or a folder of them; episode i
+    uses file i mod n): at most one; none means the env's own scenes. Seeds run from
+    seed_start. Scene files are all read and validated here, before any episode runs (a bad
+    one is a ValueError naming the file and the field). `suite` overrides the name reported."""
+    from pushgrasp import scenes as arrangements
+    from pushgrasp.config import ConfigError, SimConfig, replace
+
+    given = {k: v for k, v in (("--family", family), ("--layout", layout), ("--scenes", scenes))
+             if v is not None}
+    if len(given) > 1:
+        raise ConfigError(f"give at most one of {', '.join(given)}")
+    if episodes <= 0:
+        raise ConfigError(f"episodes must be positive, got {episodes}")
+    env_kwargs = dict(env_kwargs or {})
+    seeds = tuple(test_seeds(episodes, seed_start))
+    sim = env_kwargs.get("sim") or SimConfig()
+    if family is not None:  # SimConfig.validate refuses an unknown family
+        env_kwargs["sim"] = replace(sim, scene_family=family).validate()
+        return Jobs(suite or family, seeds, env_kwargs)
+    if layout is None and scenes is None:
+        return Jobs(suite or sim.scene_family, seeds, env_kwargs)
+    if "num_objects" in env_kwargs:
+        raise ConfigError("--objects does not apply to scene files: each arrangement fixes its "
+                          "blocks")
+    if layout is not None:
+        if layout not in arrangements.names():
+            raise ConfigError(f"no shipped arrangement is named {layout!r}; shipped: "
+                              f"{', '.join(arrangements.names())}")
+        loaded = [(str(arrangements.SCENES_DIR / f"{layout}.json"),
+                   arrangements.load(layout, sim.workspace_size))]
+    else:
+        loaded = arrangements.load_path(scenes, sim.workspace_size)
+    cycle = [loaded[i % len(loaded)] for i in range(episodes)]
+    return Jobs(suite or (f"layout {layout}" if layout else str(scenes)), seeds, env_kwargs,
+                {s: scene for s, (_, scene) in zip(seeds, cycle)},
+                tuple(f for f, _ in loaded))
+
+
+def per_scene(records: list[EpisodeRecord], scenes: dict) -> dict:
+    """{arrangement name: episodes, cleared, grasps, successes, pushes, actions} summed over
+    its measured episodes (failed ones left out, as from every metric); scenes: {seed:
+    arrangement}."""
+    out: dict = {}
+    for r in records:
+        d = out.setdefault(scenes[r.seed]["name"], dict(episodes=0, cleared=0, grasps=0,
+                                                        successes=0, pushes=0, actions=0))
+        if r.end_reason == FAILED:
+            continue
+        d["episodes"] += 1
+        d["cleared"] += int(r.cleared)
+        for k in ("grasps", "successes", "pushes", "actions"):
+            d[k] += getattr(r, k)
+    return out
 
 
 def format_row(summary: dict) -> str:

@@ -170,14 +170,14 @@ class EpisodeWorker:
     def run(self, seed: int):
         from pushgrasp.env import ClutterEnv
         from pushgrasp.evaluate import run_episode
-        from pushgrasp.scenes import scene_options
+        from pushgrasp.scenes import episode_setup
 
         self._inject_faults(seed)
         scene = self.task.scenes.get(seed)
         if scene is None:
             return run_episode(self.env, self.policy, seed)
-        env = ClutterEnv(**{**self.task.env_kwargs, "num_objects": len(scene["blocks"])})
-        return run_episode(env, self.policy, seed, options={"scene": scene_options(scene)})
+        env_kwargs, options = episode_setup(scene, self.task.env_kwargs)
+        return run_episode(ClutterEnv(**env_kwargs), self.policy, seed, options=options)
 
     def run_safe(self, seed: int) -> tuple[str, int, object]:
         """("ok", seed, record) or ("error", seed, one-line message)."""

@@ -20,11 +20,12 @@ def position_map(policy, heightmap: np.ndarray) -> np.ndarray:
     return torch.sigmoid(scores).numpy()
 
 
-def record_episode(env, policy, seed: int, steps=None) -> tuple[list[dict], dict]:
+def record_episode(env, policy, seed: int, steps=None, options: dict | None = None
+                   ) -> tuple[list[dict], dict]:
     """Play one episode; return rows (for viz.decision_figure) of the chosen steps (all if None,
-    1-based) and the final info."""
+    1-based) and the final info. options go to env.reset (e.g. {"scene": ...})."""
     policy.reset(seed)
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options=options)
     rows, step, done = [], 0, not info["blocks"]["ids"].size
     while not done:
         color, hm = env.render(), obs["heightmap"]
@@ -43,18 +44,20 @@ def record_episode(env, policy, seed: int, steps=None) -> tuple[list[dict], dict
 
 
 def sweep(thresholds, episodes: int, workers=None, seed_start=None, policy_kwargs=None,
-          progress: bool = True, executor=None) -> list[dict]:
-    """Evaluate the full system at each τ on the same test seeds; one summary per τ."""
+          progress: bool = True, executor=None, jobs=None) -> list[dict]:
+    """Evaluate the full system at each τ on the same episodes: `jobs` (evaluate.Jobs), else
+    `episodes` test seeds from seed_start on the default scenes; one summary per τ."""
     from pushgrasp import evaluate as ev
 
-    seeds = ev.test_seeds(episodes) if seed_start is None else range(seed_start,
-                                                                      seed_start + episodes)
+    if jobs is None:
+        start = ev.TEST_SEED_START if seed_start is None else seed_start
+        jobs = ev.evaluation_jobs(episodes, start)
     rows = []
     for tau in thresholds:
         kw = {**(policy_kwargs or {}), "threshold": float(tau)}
-        recs = ev.evaluate("full", seeds, workers=workers, policy_kwargs=kw, progress=progress,
-                           executor=executor)
-        s = ev.summarize(recs, f"full τ={tau:g}")
+        recs = jobs.run("full", workers=workers, policy_kwargs=kw, progress=progress,
+                        executor=executor)
+        s = jobs.summarize(recs, f"full τ={tau:g}")
         s["threshold"] = float(tau)
         rows.append(s)
     return rows

@@ -6,8 +6,10 @@ Rows (label → policy name and arguments):
 |---|---|
 | Random | ``random`` |
 | Oracle | ``oracle`` (simulator ground truth; an upper reference, not a learner) |
+| Free-side oracle | ``oracle-free`` (ground truth of which block is where + finger clearance; labels our pretraining) |
 | VPG grasp-only | ``vpg-grasp-only`` (baseline, trained here) |
 | VPG | ``vpg`` (baseline, trained here) |
+| Paper pretraining (grasp agent) | ``grasp-paper``: the paper-faithful grasp agent (centre oracle, loose piles, no clearance check) |
 | Pretrained only | ``pretrained`` |
 | Grasp agent only | ``grasp`` |
 | Full System τ=0.7 | ``full``, threshold 0.7 |
@@ -21,9 +23,13 @@ figures come from *other simulators* and other object sets — the paper's (25 b
 (30 objects, its own metric variant) — and are printed beside each row, labelled as such, for
 orientation only.
 
-Suites: ``random`` runs the test seeds (``evaluate.test_seeds``) with the env's random drops;
-``challenging`` cycles through the hand-designed arrangements of :mod:`pushgrasp.scenes`
-(episode i uses arrangement i mod 12 and seed TEST_SEED_START + i for the policy).
+Suites (``--suite``): ``pile``, ``dense`` and ``packed`` run the test seeds
+(``evaluate.test_seeds``) on scenes of that family (``SimConfig.scene_family``; ``random`` is
+an alias of ``pile``, today's random drops); ``challenging`` cycles through the hand-designed
+arrangements of :mod:`pushgrasp.scenes` (episode i uses arrangement i mod 12 and seed
+TEST_SEED_START + i for the policy); a path to a folder of scene JSON files (that format)
+cycles through its files in sorted order the same way. Arrangement suites report per-scene
+stats (``per_scene``). Every scene file is validated before the first row runs.
 
 A row whose policy cannot be built (weights not shipped yet) is reported as "not available"
 with the reason, and the table goes on.
@@ -40,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pushgrasp.config import TEST_SEED_START
-from pushgrasp.evaluate import EpisodeRecord, summarize, test_seeds
+from pushgrasp.evaluate import Jobs, evaluation_jobs
 
 
 @dataclass(frozen=True)
@@ -67,9 +73,12 @@ class Row:
 ROWS: tuple[Row, ...] = (
     Row("random", "Random", "random"),
     Row("oracle", "Oracle", "oracle"),
+    Row("oracle-free", "Free-side oracle", "oracle-free"),
     Row("vpg-grasp-only", "VPG grasp-only", "vpg-grasp-only",
         published=Published(VPG_PAPER, 0.909, 0.558, 0.558)),
     Row("vpg", "VPG", "vpg", published=Published(VPG_PAPER, 1.0, 0.677, 0.609)),
+    Row("grasp-paper", "Paper pretraining (grasp agent)", "grasp-paper",
+        published=Published(PAPER, 0.932, 0.638)),
     Row("pretrained", "Pretrained only", "pretrained", published=Published(PAPER, None, 0.273)),
     Row("grasp", "Grasp agent only", "grasp", published=Published(PAPER, 0.932, 0.638)),
     Row("full-0.7", "Full System τ=0.7", "full", {"threshold": 0.7},
@@ -90,36 +99,42 @@ def availability(row: Row) -> str | None:
     return None
 
 
-# --------------------------------------------------------------------------- scene episodes
-def challenging_jobs(episodes: int) -> list[tuple[int, dict]]:
+# --------------------------------------------------------------------------- suites
+SUITES = ("pile", "dense", "packed", "challenging")
+"""The named suites of the table (any scene family of SimConfig is accepted too)."""
+SUITE_ALIASES = {"random": "pile"}
+
+
+def suite_jobs(suite: str, episodes: int, objects: int | None = None) -> Jobs:
+    """The episodes of one suite: a scene family, ``challenging`` or a folder of scene files."""
     from pushgrasp import scenes
+    from pushgrasp.config import SCENE_FAMILIES
 
-    suite = scenes.load_all()
-    return [(TEST_SEED_START + i, suite[i % len(suite)]) for i in range(episodes)]
+    suite = SUITE_ALIASES.get(suite, suite)
+    env_kwargs = {"num_objects": objects} if objects else {}
+    if suite in SCENE_FAMILIES:
+        return evaluation_jobs(episodes, family=suite, env_kwargs=env_kwargs)
+    if suite == "challenging":
+        return evaluation_jobs(episodes, scenes=scenes.SCENES_DIR, env_kwargs=env_kwargs,
+                               suite=suite)
+    if not os.path.isdir(suite):
+        raise ValueError(f"suite must be {', '.join(SUITES)} or a folder of scene JSON files, "
+                         f"got {suite!r}")
+    return evaluation_jobs(episodes, scenes=suite, env_kwargs=env_kwargs)
 
 
-def per_scene(records: list[EpisodeRecord], names: list[str]) -> dict:
-    """{arrangement: episodes, cleared, grasps, successes, pushes, actions} summed over its
-    episodes (challenging suite)."""
-    out: dict = {}
-    for r, name in zip(records, names):
-        d = out.setdefault(name, dict(episodes=0, cleared=0, grasps=0, successes=0, pushes=0,
-                                      actions=0))
-        d["episodes"] += 1
-        d["cleared"] += int(r.cleared)
-        for k in ("grasps", "successes", "pushes", "actions"):
-            d[k] += getattr(r, k)
-    return out
+def challenging_jobs(episodes: int) -> list[tuple[int, dict]]:
+    """[(seed, arrangement)] of the challenging suite."""
+    jobs = suite_jobs("challenging", episodes)
+    return [(seed, jobs.scenes[seed]) for seed in jobs.seeds]
 
 
 # --------------------------------------------------------------------------- the table
-def run_rows(episodes: int, suite: str = "random", workers: int | None = None,
-             objects: int | None = None, rows=None, progress: bool = True) -> list[dict]:
-    """Evaluate every row (or the keys in `rows`); one result dict per row."""
-    from pushgrasp.evaluate import evaluate
-
-    if suite not in ("random", "challenging"):
-        raise ValueError(f"suite must be 'random' or 'challenging', got {suite!r}")
+def run_rows(episodes: int, suite: str = "pile", workers: int | None = None,
+             objects: int | None = None, rows=None, progress: bool = True,
+             jobs: Jobs | None = None) -> list[dict]:
+    """Evaluate every row (or the keys in `rows`) on the suite's episodes (or on `jobs`,
+    already built); one result dict per row."""
     chosen = list(ROWS)
     if rows:
         keys = {r.key for r in ROWS}
@@ -128,7 +143,7 @@ def run_rows(episodes: int, suite: str = "random", workers: int | None = None,
             raise ValueError(f"unknown table row(s) {', '.join(unknown)}; rows: "
                              f"{', '.join(r.key for r in ROWS)}")
         chosen = [r for r in ROWS if r.key in rows]
-    env_kwargs = {"num_objects": objects} if objects else {}
+    jobs = jobs or suite_jobs(suite, episodes, objects)  # bad scene files fail before any row
     results = []
     for row in chosen:
         base = {"key": row.key, "label": row.label, "policy": row.policy,
@@ -139,16 +154,8 @@ def run_rows(episodes: int, suite: str = "random", workers: int | None = None,
             results.append({**base, "available": False, "reason": reason})
             continue
         t = time.perf_counter()
-        if suite == "random":
-            recs = evaluate(row.policy, test_seeds(episodes), workers=workers,
-                            policy_kwargs=row.kwargs, env_kwargs=env_kwargs, progress=progress)
-        else:
-            jobs = challenging_jobs(episodes)
-            recs = evaluate(row.policy, [seed for seed, _ in jobs], workers=workers,
-                            policy_kwargs=row.kwargs, progress=progress, scenes=dict(jobs))
-        s = summarize(recs, row.label)
-        if suite == "challenging":
-            s["per_scene"] = per_scene(recs, [scene["name"] for _, scene in jobs])
+        recs = jobs.run(row.policy, workers=workers, policy_kwargs=row.kwargs, progress=progress)
+        s = jobs.summarize(recs, row.label)
         n = s["episodes"]
         c = s["completion"]
         s["completion_ci95"] = 1.96 * math.sqrt(c * (1 - c) / n) if n > 1 else 0.0  # binomial
@@ -171,8 +178,11 @@ def _published_text(p: dict | None) -> str:
     return f"{' / '.join(parts)} — {p['source']}"
 
 
-def to_markdown(results: list[dict], suite: str, episodes: int, objects) -> str:
-    n = objects or ("per arrangement" if suite == "challenging" else 25)
+def to_markdown(results: list[dict], suite: str, episodes: int, objects,
+                arrangements: bool = False) -> str:
+    from pushgrasp.config import SimConfig
+
+    n = "per arrangement" if arrangements else objects or SimConfig().num_objects
     lines = [
         f"Table 1 — suite `{suite}`, {episodes} episodes per row, blocks: {n}. Ours: mean over "
         f"all episodes ± 95% CI (GS = S/G, AE = S/A); VPG-style: over completed episodes, "
@@ -258,7 +268,7 @@ def plot_table(results: list[dict], path, title: str = "") -> str:
     return str(path)
 
 
-def make_table(episodes: int, suite: str = "random", workers: int | None = None,
+def make_table(episodes: int, suite: str = "pile", workers: int | None = None,
                out: str = "results/table", objects: int | None = None, rows=None,
                command: str = "", progress: bool = True, cards: bool = False) -> dict:
     """Run the rows and write table.md, table.csv, table.json and table.png into `out`; with
@@ -266,19 +276,22 @@ def make_table(episodes: int, suite: str = "random", workers: int | None = None,
     from pushgrasp.evaluate import write_json
 
     t = time.perf_counter()
-    results = run_rows(episodes, suite, workers, objects, rows, progress)
+    jobs = suite_jobs(suite, episodes, objects)
+    suite = jobs.suite
+    results = run_rows(episodes, suite, workers, objects, rows, progress, jobs=jobs)
     os.makedirs(out, exist_ok=True)
-    md = to_markdown(results, suite, episodes, objects)
+    md = to_markdown(results, suite, episodes, objects, arrangements=bool(jobs.scenes))
     files = [os.path.join(out, f"table.{ext}") for ext in ("md", "csv", "json", "png")]
     with open(files[0], "w") as f:
         f.write(md + "\n")
     write_csv(results, files[1])
-    write_json({"command": command, "suite": suite, "episodes": episodes, "objects": objects,
-                "workers": workers, "wall_s": time.perf_counter() - t, "rows": results}, files[2])
+    write_json({"command": command, "suite": suite, "scene_files": list(jobs.files),
+                "episodes": episodes, "objects": objects, "workers": workers,
+                "wall_s": time.perf_counter() - t, "rows": results}, files[2])
     plot_table(results, files[3], title=f"suite {suite}, {episodes} episodes per row")
     if cards:
         files += record_in_cards(results, suite, command)
-    return {"markdown": md, "rows": results, "files": files}
+    return {"markdown": md, "rows": results, "files": files, "suite": suite}
 
 
 def record_in_cards(results: list[dict], suite: str, command: str) -> list[str]:

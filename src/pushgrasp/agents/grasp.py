@@ -9,6 +9,13 @@ failing grasp on an unchanged scene until the episode is truncated; and with ``c
 greedy grasp is moved along its closing axis onto the middle of what the fingers would close
 on (`agents.centring`), with θ kept and the patch and Q taken at the moved pixel.
 
+With ``clearance`` (ours, for packed clutter) a greedy proposal whose open fingers would come
+down on something above the fingertips (`agents.clearance`) is replaced by the best clear grasp
+the networks rank highest: the highest-scoring pixel of the position branch that has a clear
+yaw, with the angle actor's θ there if that is clear, else the clear yaw that best survives a
+pixel and a yaw step of error. ``decide`` reports ``clear``: False when no pixel has a clear
+grasp, which the full system treats as a grasp that would fail (it pushes).
+
 Exploration (training only): ε-greedy over the occupied pixels and Gaussian noise of std
 ``angle_noise`` (rad) on θ (TD3's exploration noise).
 """
@@ -18,12 +25,18 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
 from pushgrasp.config import PATCH_SIZE, SimConfig
-from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angle
+from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angle, wrap_half_turn
 from pushgrasp.models import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT
+
+
+MIN_ROBUSTNESS = 0.5
+"""A replacement grasp must stay clear for at least half of the grasps within a pixel and a yaw
+step of it (clearance.robustness), so that execution error does not defeat it."""
 
 
 def check_heightmap(hm, size: int) -> np.ndarray:
@@ -40,8 +53,8 @@ class DualBranchGraspPolicy:
 
     def __init__(self, nets: GraspNets | None = None, weights=None, epsilon: float = 0.0,
                  angle_noise: float = 0.0, avoid_failed: bool = True, avoid_radius: int = 2,
-                 mask_table: bool = True, centre: bool = True, sim: SimConfig | None = None,
-                 name: str | None = None):
+                 mask_table: bool = True, centre: bool = True, clearance: bool = True,
+                 sim: SimConfig | None = None, name: str | None = None):
         from pushgrasp.weights import load_weights
 
         self.nets = nets if nets is not None else GraspNets()
@@ -52,6 +65,7 @@ class DualBranchGraspPolicy:
         self.epsilon, self.angle_noise = float(epsilon), float(angle_noise)
         self.avoid_failed, self.avoid_radius, self.mask_table = avoid_failed, avoid_radius, mask_table
         self.centre = centre
+        self.clearance = clearance
         if name:
             self.name = name
         self.rng = np.random.default_rng(0)
@@ -97,16 +111,44 @@ class DualBranchGraspPolicy:
             theta = float(np.mod(theta + self.rng.normal(0, self.angle_noise) + np.pi / 2, np.pi)
                           - np.pi / 2)
             code = encode_grasp_angle(theta)
+        clear = None
+        if self.clearance and not explore:
+            pixel, theta, code, clear = self._clear_grasp(hm, scores, mask, pixel, theta, code)
+            patch = crop_patch(hm, pixel, PATCH_SIZE)
+            pt = normalize_heights(patch)[None, None]
         if self.centre and not explore:
             moved = centre_grasp(hm, pixel, theta, self.cfg)
-            if not np.array_equal(moved, pixel):
+            if not np.array_equal(moved, pixel) and (
+                    not clear or clearance.is_clear(hm, moved, theta, self.cfg)):
                 pixel = moved
                 patch = crop_patch(hm, pixel, PATCH_SIZE)
                 pt = normalize_heights(patch)[None, None]
         q = float(self.nets.critic.q(pt, torch.as_tensor(code, dtype=torch.float32)[None])[0])
         score = float(scores[pixel[0], pixel[1]])
-        return {"pixel": pixel, "theta": theta, "code": code, "q": q, "patch": patch,
+        return {"pixel": pixel, "theta": theta, "code": code, "q": q, "patch": patch, "clear": clear,
                 "position_score": score, "position_prob": float(1 / (1 + np.exp(-score)))}
+
+    def _clear_grasp(self, hm, scores, mask, pixel, theta, code):
+        """(pixel, θ, code, clear): the proposal if its fingers are clear, else the best clear
+        grasp by position score (see the module docstring); the proposal and False if none."""
+        if clearance.is_clear(hm, pixel, theta, self.cfg):
+            return pixel, theta, code, True
+        maps = clearance.clear_maps(hm, self.cfg)
+        robust = clearance.robustness(maps) * maps
+        has_clear = mask & (robust.max(axis=0) >= MIN_ROBUSTNESS)
+        if not has_clear.any():
+            return pixel, theta, code, False
+        flat = int(np.argmax(np.where(has_clear, scores, -np.inf)))
+        p = np.array(np.unravel_index(flat, hm.shape), dtype=np.int64)
+        pt = normalize_heights(crop_patch(hm, p, PATCH_SIZE))[None, None]
+        c = self.nets.actor(pt)[0].numpy().astype(np.float64)
+        th = float(decode_grasp_angle(c))
+        if clearance.is_clear(hm, p, th, self.cfg):
+            return p, th, c, True
+        off = np.abs(wrap_half_turn(clearance.angles() - th))
+        k = int(np.argmax(robust[:, p[0], p[1]] - 1e-3 * off))
+        th = float(clearance.angles()[k])
+        return p, th, encode_grasp_angle(th), True
 
     def observe(self, info: dict) -> None:
         """Update the failed-grasp memory from the info of the step just taken."""

@@ -11,9 +11,11 @@ from collections.abc import Callable
 
 _BUILTIN: dict[str, tuple[str, dict]] = {
     "oracle": ("pushgrasp.agents.oracle:OraclePolicy", {}),
+    "oracle-free": ("pushgrasp.agents.oracle:FreeSideOraclePolicy", {}),
     "random": ("pushgrasp.agents.random_policy:RandomPolicy", {}),
     "pretrained": ("pushgrasp.agents.grasp:build", {"name": "pretrained"}),
     "grasp": ("pushgrasp.agents.grasp:build", {"name": "grasp"}),
+    "grasp-paper": ("pushgrasp.agents.grasp:build", {"name": "grasp-paper", "clearance": False}),
     "full": ("pushgrasp.agents.system:build", {}),
     "vpg": ("pushgrasp.agents.vpg:build", {"name": "vpg"}),
     "vpg-grasp-only": ("pushgrasp.agents.vpg:build", {"name": "vpg-grasp-only"}),
@@ -41,7 +43,7 @@ def build(name: str, **kwargs):
         builder = getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError):
         raise ValueError(f"policy {name!r} is not available in this version") from None
-    if attr in ("OraclePolicy", "RandomPolicy"):
+    if attr in ("OraclePolicy", "RandomPolicy", "FreeSideOraclePolicy"):
         unused = sorted(set(kwargs) - {"threshold"})
         if unused:
             raise ValueError(f"policy {name!r} takes no {', '.join(unused)}")

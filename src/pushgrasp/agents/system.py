@@ -13,6 +13,10 @@ Two rules keep the gate from pushing forever (the paper leaves this open; both a
   added to that memory, so the position branch proposes another place;
 * after ``max_consecutive_pushes`` pushes in a row the proposed grasp is executed whatever Q.
 
+With the grasp agent's finger-clearance check on, a proposal for which no pixel has a clear
+grasp (``clear`` False: every finger would land on a neighbour) is pushed whatever Q says: that
+is where a push earns its action, in packed clusters.
+
 A push "from the proposed pixel along φ" is executed from just behind the surface that pixel
 lies on (:func:`push_start`): the fingers step back along −φ off the block's top, so that the
 push sweeps the block at the pixel along φ instead of skimming over it. R_push never sees a block
@@ -126,7 +130,9 @@ class FullSystemPolicy:
         decision = {"pixel": d["pixel"], "theta": d["theta"], "q": d["q"],
                     "tau": self.threshold, "patch": d["patch"]}
         forced = self._pushes_in_row >= self.max_consecutive_pushes
-        if d["q"] >= self.threshold or forced:
+        blocked = d.get("clear") is False
+        decision["clear"] = d.get("clear")
+        if (d["q"] >= self.threshold and not blocked) or forced:
             self._pushes_in_row = 0
             decision.update(choice="grasp", phi=None, forced=forced)
             action = make_action(0, d["pixel"], d["theta"])

@@ -1,7 +1,7 @@
 """CLI commands of the baselines and the results table, added to ``pushgrasp``'s subparsers:
 
     pushgrasp train-vpg --variant vpg|vpg-grasp-only [--steps 2500] [--out ...] [--resume] [--ship]
-    pushgrasp table [--episodes 100] [--suite random|challenging] [--workers 2] [--out results/table]
+    pushgrasp table [--episodes 100] [--suite pile|dense|packed|challenging|PATH] [--workers 2] [--out results/table]
     pushgrasp latency [--decisions 30]    decision time per action, VPG vs the full system
 
 Bad input raises ValueError / ConfigError with a one-line message (the CLI prints it).
@@ -24,6 +24,7 @@ def cmd_train_vpg(args) -> int:
     from pushgrasp.weights import card_path, shipped
 
     cfg = VPGTrainConfig(variant=args.variant, steps=args.steps, num_objects=args.objects,
+                         scene_family=args.family,
                          seed_start=args.seed_start, optimizer=args.optimizer, lr=args.lr,
                          seed=args.seed,
                          threads=args.threads, checkpoint_every=args.checkpoint_every).validate()
@@ -86,6 +87,9 @@ def add_commands(subparsers) -> None:
     s.add_argument("--steps", type=int, default=d.steps, help="environment actions (budget)")
     s.add_argument("--objects", type=int, default=d.num_objects, help="blocks per training scene")
     s.add_argument("--seed-start", type=int, default=d.seed_start)
+    from pushgrasp.train.commands import family_option
+
+    family_option(s, d.scene_family)
     s.add_argument("--optimizer", choices=["adam", "sgd"], default=d.optimizer,
                    help="adam (default) or sgd (VPG's, momentum 0.9; use with --lr 1e-4)")
     s.add_argument("--lr", type=float, default=d.lr)
@@ -103,7 +107,9 @@ def add_commands(subparsers) -> None:
     s = subparsers.add_parser("table", help="Table 1: every policy on the same test scenes, "
                                             "beside the published figures")
     s.add_argument("--episodes", type=int, default=100, help="episodes per row")
-    s.add_argument("--suite", choices=["random", "challenging"], default="random")
+    s.add_argument("--suite", default="pile", metavar="pile|dense|packed|challenging|PATH",
+                   help="scene family (pile, dense, packed; random = pile), challenging, or a "
+                        "folder of scene JSON files cycled in sorted order (default %(default)s)")
     s.add_argument("--workers", type=int, help="worker processes (default: all cores)")
     s.add_argument("--objects", type=int, help="blocks per random scene (default 25)")
     s.add_argument("--rows", help="comma-separated policy keys to run (default: all rows)")

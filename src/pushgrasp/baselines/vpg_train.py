@@ -84,6 +84,8 @@ class VPGTrainConfig:
     steps: int = 2500
     """Actions in the environment (VPG's training budget was 2500)."""
     num_objects: int = 10
+    scene_family: str = "mixture"
+    """Scene family of the training scenes (config.SCENE_FAMILIES)."""
     seed_start: int = 300_000
     gamma: float = 0.5
     optimizer: str = "adam"
@@ -203,7 +205,8 @@ class VPGTrainer:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         torch.manual_seed(cfg.seed)
         self.nets = nets or VPGNets(width=cfg.width)
-        self.env = ClutterEnv(num_objects=cfg.num_objects)
+        self.env = ClutterEnv(sim=dataclasses.replace(SimConfig(), num_objects=cfg.num_objects,
+                                                      scene_family=cfg.scene_family))
         self.sim = self.env.sim_cfg
         if cfg.optimizer == "sgd":
             self.opt = torch.optim.SGD(self.nets.parameters(), lr=cfg.lr, momentum=cfg.momentum,
@@ -444,7 +447,8 @@ def run_vpg_training(cfg: VPGTrainConfig, out, run_dir, resume: bool = False, co
         ] + (["grasp-only: never pushes"] if cfg.grasp_only else []),
         "parameters": int(sum(p.numel() for p in nets.parameters())),
         "vpg_train_config": dataclasses.asdict(cfg),
-        "sim_config": dataclasses.asdict(SimConfig(num_objects=cfg.num_objects)),
+        "sim_config": dataclasses.asdict(SimConfig(num_objects=cfg.num_objects,
+                                                   scene_family=cfg.scene_family)),
         "data": f"online self-supervised interaction, training seeds "
                 f"[{cfg.seed_start}, {cfg.seed_start + trainer.episode}] with "
                 f"{cfg.num_objects} blocks",

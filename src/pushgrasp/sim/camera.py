@@ -69,6 +69,18 @@ class HeightmapCamera:
         np.maximum.at(hm, flat, np.maximum(height, 0.0))
         return hm.reshape(self.n, self.n).astype(np.float32)
 
+    def top_boxes(self, pos: np.ndarray, rot: np.ndarray, half: np.ndarray) -> np.ndarray:
+        """int (H, W): index into the given boxes of the topmost box each pixel sees, −1 for
+        bare table (ground truth for oracles)."""
+        flat, height, box, _ = self._cast(pos, rot, half)
+        n = self.n
+        best = np.zeros(n * n)
+        np.maximum.at(best, flat, height)
+        top = height >= best[flat] - 1e-9
+        ids = np.full(n * n, -1, dtype=np.int64)
+        ids[flat[top]] = box[top]
+        return ids.reshape(n, n)
+
     def color_image(self, pos, rot, half, rgb: np.ndarray, table_rgb=(0.55, 0.55, 0.58)):
         """uint8 (H, W, 3) top view: each pixel takes the colour of the topmost box, shaded by
         how squarely its face looks up, and darkened with depth for legibility."""

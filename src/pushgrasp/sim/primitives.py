@@ -34,6 +34,9 @@ class PushOutcome:
     displacement: np.ndarray
     """(K,) how far each block's centre moved in the plane (m)."""
     tip_height: float = 0.0
+    aborted: bool = False
+    """The closed fingers touched a block on the way down, before reaching push height, so the
+    push was called off and the gripper withdrawn (the contact-guarded descent)."""
 
 
 def _footprint_max(heightmap: np.ndarray, pixel, radius_px: int) -> float:
@@ -64,6 +67,21 @@ def _move(scene: Scene, target: np.ndarray, duration: float, hold: float = 0.0) 
         scene.step(max(1, int(hold / dt)))
 
 
+
+
+def _descend_guarded(scene: Scene, target: np.ndarray, duration: float) -> bool:
+    """Like `_move` down to target, but stop at the first contact of a finger with a block;
+    return whether that happened (the fingers touched down early)."""
+    d, dt = scene.data, scene.cfg.timestep
+    start = d.ctrl[:6].copy()
+    chunks = max(1, int(np.ceil(duration / (dt * _CHUNK))))
+    for k in range(1, chunks + 1):
+        d.ctrl[:6] = start + (target - start) * (k / chunks)
+        scene.step(_CHUNK)
+        if scene.touching_fingers().any():
+            return True
+    scene.step(max(1, int(0.02 / dt)))
+    return False
 
 
 def grasp(scene: Scene, heightmap: np.ndarray, pixel, theta: float) -> GraspOutcome:
@@ -103,7 +121,11 @@ def push(scene: Scene, heightmap: np.ndarray, pixel, phi: float) -> PushOutcome:
     """Push from pixel (row, col) along world direction phi for push_length, fingers closed.
 
     The closed fingertips go down to push_clearance above the heightmap at the start pixel,
-    travel push_length in a straight line, and the gripper is withdrawn.
+    travel push_length in a straight line, and the gripper is withdrawn. The descent is guarded:
+    if a finger touches a block before reaching push height (it came down on a block's top edge
+    or corner instead of beside it), the push is called off and the gripper lifted away
+    (``aborted``). Riding on a block's edge under the z servo's force and slipping off used to
+    squeeze that block out at about 1 m/s, off the table.
     """
     cfg, g = scene.cfg, scene.cfg.gripper
     x, y = pixel_to_world(pixel, cfg)
@@ -115,7 +137,14 @@ def push(scene: Scene, heightmap: np.ndarray, pixel, phi: float) -> PushOutcome:
               g.min_tip_height)
     shut = -0.01  # finger setpoint past closed: the fingers squeeze together and stay shut
     _teleport(scene, np.array([x, y, start_z, yaw, 0.0, 0.0]))
-    _move(scene, np.array([x, y, tip, yaw, shut, shut]), (start_z - tip) / g.speed, 0.02)
+    if _descend_guarded(scene, np.array([x, y, tip, yaw, shut, shut]), (start_z - tip) / g.speed):
+        z = float(scene.data.qpos[2])
+        _move(scene, np.array([x, y, z + 0.05, yaw, shut, shut]), 0.05 / g.speed, 0.02)
+        scene.park_gripper()
+        scene.settle(0.4)
+        after = scene.block_positions()[:, :2]
+        return PushOutcome(displacement=np.linalg.norm(after - before, axis=1), tip_height=tip,
+                           aborted=True)
     ex, ey = x + g.push_length * np.cos(phi), y + g.push_length * np.sin(phi)
     _move(scene, np.array([ex, ey, tip, yaw, shut, shut]), g.push_length / g.push_speed, 0.04)
     # back off 5 mm before rising, so the fingers do not drag the pushed block up with them

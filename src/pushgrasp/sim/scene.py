@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from pushgrasp.config import SimConfig
+from pushgrasp.config import SimConfig, replace
+from pushgrasp.sim.families import choose_family, dense_half_sizes, packed_layout
 
 
 class SimError(RuntimeError):
@@ -122,6 +123,10 @@ class Scene:
         self.data: mujoco.MjData | None = None
         self.blocks: BlockSet | None = None
         self.active = np.zeros(0, dtype=bool)
+        self.family = "pile"
+        """Family of the current scene (sim.families), or "given" for blocks placed by the caller."""
+        self.layout = None
+        """The packed layout (clusters, gaps) of the current scene, if packed."""
 
     # ----------------------------------------------------------------- construction
     def reset(self, rng: np.random.Generator, blocks: BlockSet | None = None,
@@ -140,6 +145,17 @@ class Scene:
                     raise
 
     def _reset_once(self, rng, blocks, poses) -> None:
+        square, self.layout = None, None
+        self.family = "given" if blocks is not None else choose_family(self.cfg, rng)
+        if self.family == "dense":
+            k = self.cfg.num_objects
+            half = dense_half_sizes(self.cfg, rng)
+            blocks, square = BlockSet(half, BlockSet.sample(self.cfg, rng).rgb[:k]), self.cfg.dense_square
+        elif self.family == "packed":
+            layout = packed_layout(self.cfg, rng)
+            rgb = BlockSet.sample(replace(self.cfg, num_objects=len(layout.half_sizes)), rng).rgb
+            blocks, poses = BlockSet(layout.half_sizes, rgb), layout.poses
+            self.layout = layout
         self.blocks = blocks if blocks is not None else BlockSet.sample(self.cfg, rng)
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.cfg, self.blocks))
         self.data = mujoco.MjData(self.model)
@@ -160,12 +176,12 @@ class Scene:
             self._place(np.arange(k), np.asarray(poses, dtype=np.float64))
             self.settle()
         else:
-            self._drop(np.arange(k), rng)
+            self._drop(np.arange(k), rng, square)
             for _ in range(self.cfg.max_redrops):
                 outside = np.flatnonzero(self.active & ~self.in_workspace())
                 if len(outside) == 0:
                     break
-                self._drop(outside, rng)
+                self._drop(outside, rng, square)
         self.remove_outside()
 
     def park_gripper(self) -> None:
@@ -183,10 +199,11 @@ class Scene:
             self.data.qvel[v : v + 6] = 0
         mujoco.mj_forward(self.model, self.data)
 
-    def _drop(self, ids: np.ndarray, rng: np.random.Generator) -> None:
+    def _drop(self, ids: np.ndarray, rng: np.random.Generator, square: float | None = None) -> None:
         """Release blocks one after another above the workspace centre, then settle.
 
-        Each block appears at a random point within drop_radius of the centre, at drop_height or
+        Each block appears at a random point within drop_radius of the centre (or, given
+        `square`, of a square of that side centred on the workspace), at drop_height or
         just above the highest block under it so that nothing starts interpenetrating, with a
         random orientation, drop_interval after the previous one; the pile then comes to rest.
         """
@@ -194,10 +211,13 @@ class Scene:
         interval = max(1, int(cfg.drop_interval / cfg.timestep))
         self._set_drop_damping(ids, cfg.drop_damping)
         for i in ids:
-            r = cfg.drop_radius * np.sqrt(rng.uniform())
-            a = rng.uniform(0, 2 * np.pi)
+            if square is None:
+                r = cfg.drop_radius * np.sqrt(rng.uniform())
+                a = rng.uniform(0, 2 * np.pi)
+                xy = np.array([r * np.cos(a), r * np.sin(a)])
+            else:
+                xy = rng.uniform(-square / 2, square / 2, size=2)
             quat = rng.normal(size=4)
-            xy = np.array([r * np.cos(a), r * np.sin(a)])
             reach = np.linalg.norm(self.blocks.half_sizes, axis=1)
             below = self.active.copy()
             below[i] = False

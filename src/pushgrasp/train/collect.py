@@ -1,5 +1,10 @@
-"""Stage 1 (paper §2.4): run the tallest-block oracle in training scenes and keep its
-successful grasps as a supervised dataset of (heightmap, pixel, yaw).
+"""Stage 1 (paper §2.4): run an oracle in training scenes and keep its successful grasps as a
+supervised dataset of (heightmap, pixel, yaw).
+
+The oracle is ``oracle-free`` by default: tallest block first, with a grasp that keeps both
+fingers clear of its neighbours (agents.oracle.FreeSideOraclePolicy), in scenes of the
+``mixture`` family (piles, dense piles, packed clusters). ``oracle`` with family ``pile`` is
+the paper's pretraining (centre of the tallest block, across its narrow side, loose piles).
 
 Scenes use seeds ``seed_start .. seed_start + episodes - 1``, all below
 ``config.TEST_SEED_START``, so no test scene is ever collected. The dataset is one compressed
@@ -39,6 +44,14 @@ class CollectConfig:
     """First training seed; the range must stay below config.TEST_SEED_START."""
     workers: int = 2
     num_objects: int = 25
+    oracle: str = "oracle-free"
+    """Labelling policy: "oracle-free" (free sides, ours) or "oracle" (the paper's)."""
+    scene_family: str = "mixture"
+    """Scene family of the collection scenes (config.SCENE_FAMILIES)."""
+
+    def sim(self) -> SimConfig:
+        return dataclasses.replace(SimConfig(), num_objects=self.num_objects,
+                                   scene_family=self.scene_family).validate()
 
     def validate(self) -> CollectConfig:
         if self.episodes <= 0:
@@ -49,24 +62,28 @@ class CollectConfig:
                 f"in the training range [{TRAIN_SEED_START}, {TEST_SEED_START})")
         if self.workers <= 0:
             raise ConfigError(f"workers must be positive, got {self.workers}")
+        if self.oracle not in ("oracle", "oracle-free"):
+            raise ConfigError(f"oracle must be 'oracle' or 'oracle-free', got {self.oracle!r}")
+        self.sim()
         return self
 
 
 _ENV: dict = {}
 
 
-def _init(num_objects: int) -> None:
+def _init(cfg: CollectConfig) -> None:
     from pushgrasp.env import ClutterEnv
 
-    _ENV["env"] = ClutterEnv(num_objects=num_objects)
+    _ENV["env"] = ClutterEnv(sim=cfg.sim())
+    _ENV["oracle"] = cfg.oracle
 
 
-def collect_episode(seed: int, env=None):
+def collect_episode(seed: int, env=None, oracle_name: str | None = None):
     """One oracle episode → (heightmaps, pixels, yaws, attempts, successes)."""
-    from pushgrasp.agents.oracle import OraclePolicy
+    from pushgrasp.agents import make_policy
 
     env = env or _ENV["env"]
-    oracle = OraclePolicy()
+    oracle = make_policy(oracle_name or _ENV.get("oracle", "oracle-free"))
     obs, info = env.reset(seed=int(seed))
     hms, pix, yaws = [], [], []
     attempts = successes = 0
@@ -139,7 +156,7 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
     bar = tqdm(total=len(seeds), initial=len(results), desc="collect oracle", unit="ep",
                disable=not progress)
     if cfg.workers == 1:
-        _init(cfg.num_objects)
+        _init(cfg)
         for s in todo:
             results[s] = collect_episode(s)
             _save_part(parts, s, results[s])
@@ -147,7 +164,7 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
     elif todo:
         ctx = mp.get_context("spawn")
         with ProcessPoolExecutor(cfg.workers, mp_context=ctx, initializer=_init,
-                                 initargs=(cfg.num_objects,)) as pool:
+                                 initargs=(cfg,)) as pool:
             for s, r in pool.map(_worker, todo):
                 results[s] = r
                 _save_part(parts, s, r)
@@ -169,8 +186,7 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
         "episodes": cfg.episodes, "attempts": attempts, "successes": successes,
         "oracle_grasp_success": successes / max(attempts, 1), "examples": len(hms),
         "collect_config": dataclasses.asdict(cfg),
-        "sim_config": dataclasses.asdict(dataclasses.replace(SimConfig(),
-                                                             num_objects=cfg.num_objects)),
+        "sim_config": dataclasses.asdict(cfg.sim()),
         "wall_s": time.perf_counter() - t0,
     }
     arrays = {

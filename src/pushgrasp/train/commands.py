@@ -27,7 +27,8 @@ def _command_line() -> str:
 def cmd_collect(args) -> int:
     from pushgrasp.train.collect import CollectConfig, collect
 
-    cfg = CollectConfig(episodes=args.episodes, workers=args.workers, seed_start=args.seed_start)
+    cfg = CollectConfig(episodes=args.episodes, workers=args.workers, seed_start=args.seed_start,
+                        oracle=args.oracle, scene_family=args.family)
     meta = collect(cfg, args.out, progress=not args.quiet, resume=args.resume)
     print(f"wrote {args.out}: {meta['examples']} successful oracle grasps from "
           f"{meta['episodes']} episodes (oracle grasp success {meta['oracle_grasp_success']:.3f}, "
@@ -56,7 +57,7 @@ def cmd_train(args) -> int:
     if args.stage != "grasp":
         raise ValueError(f"unknown training stage {args.stage!r}; available: grasp, push")
     cfg = GraspRLConfig(grasps=args.grasps, seed=args.seed, threads=args.threads,
-                        bc_weight=args.bc_weight)
+                        bc_weight=args.bc_weight, scene_family=args.family)
     init = args.init or str(shipped("pretrained"))
     card = run_grasp_rl(init, args.out, cfg, args.run_dir, args.data, resume=args.resume,
                         command=_command_line(), progress=not args.quiet)
@@ -70,7 +71,8 @@ def cmd_train_push(args) -> int:
     from pushgrasp.train.push_rl import PushRLConfig, run_push_rl
     from pushgrasp.weights import shipped
 
-    cfg = PushRLConfig(threshold=args.threshold, seed=args.seed, train_grasp=args.train_grasp)
+    cfg = PushRLConfig(threshold=args.threshold, seed=args.seed, train_grasp=args.train_grasp,
+                       scene_family=args.family)
     if args.pushes is not None:
         cfg = dataclasses.replace(cfg, pushes=args.pushes)
     out = args.out if args.out != "runs/grasp/grasp.safetensors" else "runs/push/push.safetensors"
@@ -85,12 +87,35 @@ def cmd_train_push(args) -> int:
     return 0
 
 
+def _train_vpg_variants(steps: int, family: str, out_dir: str, command: str) -> dict:
+    """Both VPG baselines, one after the other, on one core (run beside our stages)."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from pushgrasp.baselines.vpg_train import VPGTrainConfig, run_vpg_training
+
+    times = {}
+    for variant in ("vpg", "vpg-grasp-only"):
+        t = time.perf_counter()
+        cfg = VPGTrainConfig(variant=variant, steps=steps, scene_family=family)
+        run_vpg_training(cfg, str(Path(out_dir) / f"{variant}.safetensors"),
+                         str(Path(out_dir) / "logs" / variant), command=command, progress=False)
+        times[f"train_{variant}_s"] = time.perf_counter() - t
+    return times
+
+
 def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: int,
                  grasps: int, eval_episodes: int = 0, progress: bool = True,
-                 pushes: int = 0) -> dict:
+                 pushes: int = 0, family: str = "mixture", oracle: str = "oracle-free",
+                 vpg_steps: int = 0, push_episodes: int | None = None) -> dict:
     """collect → pretrain → train grasp (→ train push when pushes > 0) from scratch; writes the
     weights + cards into out_dir, each stage's logs and checkpoints under out_dir/logs/, and a
-    timing summary pipeline.json."""
+    timing summary pipeline.json. With vpg_steps > 0 both VPG baselines are trained for that
+    many actions each in a second process, beside our stages after the collection (the two
+    cores are then shared: one for them, one for ours)."""
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing as mp
+
     from pushgrasp.train.collect import CollectConfig, collect
     from pushgrasp.train.grasp_rl import GraspRLConfig, run_grasp_rl
     from pushgrasp.train.pretrain import PretrainConfig, run_pretrain
@@ -101,8 +126,13 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     cmd = _command_line()
     times = {}
     t0 = time.perf_counter()
-    meta = collect(CollectConfig(episodes=episodes, workers=workers), data, progress=progress)
+    meta = collect(CollectConfig(episodes=episodes, workers=workers, oracle=oracle,
+                                 scene_family=family), data, progress=progress)
     times["collect_s"] = time.perf_counter() - t0
+    vpg_pool = vpg_job = None
+    if vpg_steps > 0:
+        vpg_pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
+        vpg_job = vpg_pool.submit(_train_vpg_variants, vpg_steps, family, str(out), cmd)
     t = time.perf_counter()
     pre = str(out / "pretrained.safetensors")
     run_pretrain(data, pre, PretrainConfig(epochs=epochs), run_dir=str(out / "logs" / "pretrain"),
@@ -110,17 +140,23 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     times["pretrain_s"] = time.perf_counter() - t
     t = time.perf_counter()
     gr = str(out / "grasp.safetensors")
-    run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps), str(out / "logs" / "grasp"), data,
-                 command=cmd, progress=progress)
+    run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps, scene_family=family),
+                 str(out / "logs" / "grasp"), data, command=cmd, progress=progress)
     times["train_grasp_s"] = time.perf_counter() - t
     if pushes > 0:
         from pushgrasp.train.push_rl import PushRLConfig, run_push_rl
 
         t = time.perf_counter()
-        run_push_rl(gr, str(out / "push.safetensors"), PushRLConfig(pushes=pushes),
+        push_cfg = PushRLConfig(pushes=pushes, scene_family=family)
+        if push_episodes:
+            push_cfg = dataclasses.replace(push_cfg, max_episodes=push_episodes)
+        run_push_rl(gr, str(out / "push.safetensors"), push_cfg,
                     str(out / "logs" / "push"),
                     command=cmd, progress=progress)
         times["train_push_s"] = time.perf_counter() - t
+    if vpg_job is not None:
+        times.update(vpg_job.result())
+        vpg_pool.shutdown()
     times["total_s"] = time.perf_counter() - t0
     summary = {"command": cmd, "times": times, "data_examples": meta["examples"]}
     if eval_episodes:
@@ -144,9 +180,17 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
 def cmd_pipeline(args) -> int:
     s = run_pipeline(args.out_dir, args.data, args.episodes, args.workers, args.epochs,
                      args.grasps, args.eval_episodes, progress=not args.quiet,
-                     pushes=args.pushes)
+                     pushes=args.pushes, family=args.family, oracle=args.oracle,
+                     vpg_steps=args.vpg_steps, push_episodes=args.push_episodes)
     print(json.dumps(s, indent=1))
     return 0
+
+
+def family_option(parser, default: str) -> None:
+    from pushgrasp.config import SCENE_FAMILIES
+
+    parser.add_argument("--family", choices=SCENE_FAMILIES, default=default,
+                        help="scene family of the training scenes (default %(default)s)")
 
 
 def add_commands(subparsers) -> None:
@@ -161,6 +205,9 @@ def add_commands(subparsers) -> None:
     s.add_argument("--episodes", type=int, default=c.episodes)
     s.add_argument("--workers", type=int, default=c.workers)
     s.add_argument("--seed-start", type=int, default=c.seed_start)
+    family_option(s, c.scene_family)
+    s.add_argument("--oracle", choices=["oracle-free", "oracle"], default=c.oracle,
+                   help="labelling oracle: free sides (ours) or the paper's (default %(default)s)")
     s.add_argument("--out", default=DEFAULT_DATA)
     s.add_argument("--resume", action="store_true",
                    help="keep the episodes an interrupted run already saved")
@@ -202,6 +249,7 @@ def add_commands(subparsers) -> None:
                                                          "(default: the shipped grasp weights)")
     s.add_argument("--train-grasp", action="store_true",
                    help="push stage: keep training the grasp agent (co-training)")
+    family_option(s, g.scene_family)
     s.set_defaults(func=cmd_train)
 
     s = subparsers.add_parser("pipeline", help="collect → pretrain → train grasp from scratch, "
@@ -217,6 +265,13 @@ def add_commands(subparsers) -> None:
     s.add_argument("--quiet", action="store_true")
     s.add_argument("--pushes", type=int, default=0,
                    help="also train the push agent on this many pushes (e.g. 400)")
+    s.add_argument("--push-episodes", type=int, default=None,
+                   help="at most this many push-training episodes (default: PushRLConfig's)")
+    family_option(s, c.scene_family)
+    s.add_argument("--oracle", choices=["oracle-free", "oracle"], default=c.oracle,
+                   help="labelling oracle (default %(default)s)")
+    s.add_argument("--vpg-steps", type=int, default=0,
+                   help="also train both VPG baselines for this many actions each, beside ours")
     s.set_defaults(func=cmd_pipeline)
 
 

@@ -41,6 +41,8 @@ class GraspRLConfig:
     """First training scene seed (collection uses 0…); must stay below TEST_SEED_START."""
     seed: int = 0
     num_objects: int = 25
+    scene_family: str = "mixture"
+    """Scene family of the training scenes (config.SCENE_FAMILIES)."""
     warmup: int = 64
     """Grasps collected before updates start."""
     batch_size: int = 32
@@ -77,8 +79,9 @@ class GraspTrainer:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.nets = nets
-        self.sim = SimConfig()
-        self.env = ClutterEnv(num_objects=cfg.num_objects)
+        self.sim = dataclasses.replace(SimConfig(), num_objects=cfg.num_objects,
+                                       scene_family=cfg.scene_family).validate()
+        self.env = ClutterEnv(sim=self.sim)
         self.policy = DualBranchGraspPolicy(nets=nets, epsilon=cfg.epsilon_start,
                                             angle_noise=cfg.angle_noise)
         self.td3 = TD3(nets.actor, nets.critic, cfg.td3)
@@ -247,7 +250,8 @@ def run_grasp_rl(init: str, out: str, cfg: GraspRLConfig, run_dir: str, data_pat
                  "branch with R_ang, per-pixel value regression on R_pos for the position branch",
         "parameters": int(sum(p.numel() for p in nets.parameters())),
         "init": init, "init_card": load_card(init) or None,
-        "grasp_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(SimConfig()),
+        "grasp_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(dataclasses.replace(
+            SimConfig(), num_objects=cfg.num_objects, scene_family=cfg.scene_family)),
         "seed_range": [cfg.seed_start, cfg.seed_start + trainer.episode],
         "data": data_path, "steps": metrics["grasps"], "wall_s": metrics["wall_s"],
         "metrics": {"training": metrics}, "command": command, "run_dir": run_dir,

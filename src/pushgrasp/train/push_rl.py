@@ -51,6 +51,9 @@ class PushRLConfig:
     seed: int = 0
     objects: int = 25
     """Blocks per training scene."""
+    scene_family: str = "mixture"
+    """Scene family of the training scenes (config.SCENE_FAMILIES)."""
+
     warmup: int = 16
     batch_size: int = 32
     updates_per_push: int = 8
@@ -152,7 +155,10 @@ class PushTrainer:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.nets = push_nets
-        self.env = ClutterEnv(num_objects=cfg.objects)
+        from pushgrasp.config import SimConfig
+
+        self.env = ClutterEnv(sim=dataclasses.replace(SimConfig(), num_objects=cfg.objects,
+                                                      scene_family=cfg.scene_family))
         self.system = FullSystemPolicy(grasp_policy, push_nets, cfg.threshold, cfg.push_noise,
                                        cfg.max_consecutive_pushes)
         self.td3 = TD3(push_nets.actor, push_nets.critic, cfg.td3)
@@ -306,7 +312,8 @@ def run_push_rl(grasp_weights: str, out: str, cfg: PushRLConfig, run_dir: str,
                  "R_push over the next 3 grasps",
         "parameters": int(sum(p.numel() for p in nets.parameters())),
         "grasp_weights": grasp_weights, "grasp_card": load_card(grasp_weights) or None,
-        "push_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(SimConfig()),
+        "push_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(dataclasses.replace(
+            SimConfig(), num_objects=cfg.objects, scene_family=cfg.scene_family)),
         "seed_range": [cfg.seed_start, cfg.seed_start + trainer.episode],
         "steps": metrics["pushes"], "wall_s": metrics["wall_s"],
         "metrics": {"training": metrics}, "command": command, "run_dir": run_dir,

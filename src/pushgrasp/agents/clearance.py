@@ -1,0 +1,116 @@
+"""Finger clearance: can both open fingers come down beside what they should close on?
+
+A top-down grasp at pixel p and yaw θ sends the fingertips to ``tip(p) = max(h(p) −
+grasp_depth, min_tip_height)``. The two open fingers (finger_thickness along the closing axis,
+finger_width across it, centred max_opening / 2 + finger_thickness / 2 from p) sweep their
+footprints on the way down; anything in a footprint higher than the tip stops that finger on
+its top, and the grasp closes on nothing. This is how packed blocks defeat a grasp aimed at a
+block's centre: a finger lands on the neighbour.
+
+So the grasp is *clear* when every heightmap pixel under both footprints, widened by
+``MARGIN_PX`` for the grasp's own error, is at least ``TIP_CLEARANCE`` below the tip. It is a
+heightmap-only test (what a robot's depth camera gives), computed for every pixel and
+``NUM_ANGLES`` yaws at once by taking maxima of shifted copies of the heightmap.
+
+Its uses: the free-side oracle labels grasps that keep both fingers clear (train/collect), and
+the grasp agent, at evaluation, moves a proposal that is not clear to the best clear one near
+the top of its own ranking (agents/grasp.py). A corner of a block in a touching grid is clear
+when the closing axis runs across the corner, which is how such grids are emptied without a push.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from pushgrasp.config import SimConfig
+from pushgrasp.geometry import direction_in_pixels
+
+NUM_ANGLES = 16
+"""Yaws tested, every 180° / 16 = 11.25° (the closing axis is symmetric mod π)."""
+MARGIN_PX = 0.5
+"""Footprints are widened by this many pixels on every side (2.5 mm): the grasp's own error."""
+TIP_CLEARANCE = 0.003
+"""Metres a footprint pixel must lie below the fingertips to count as free."""
+
+
+def angles() -> np.ndarray:
+    """(NUM_ANGLES,) the yaws tested, in [−π/2, π/2)."""
+    return -np.pi / 2 + np.pi * np.arange(NUM_ANGLES) / NUM_ANGLES
+
+
+@lru_cache(maxsize=16)
+def _offsets(theta: float, pixel_size: float, opening: float, thickness: float,
+             width: float) -> np.ndarray:
+    """(M, 2) integer (row, col) offsets covered by both finger footprints at yaw theta."""
+    along, across = direction_in_pixels(theta), direction_in_pixels(theta + np.pi / 2)
+    centre = (opening / 2 + thickness / 2) / pixel_size
+    half_t = thickness / 2 / pixel_size + MARGIN_PX
+    half_w = width / 2 / pixel_size + MARGIN_PX
+    s = np.linspace(-half_t, half_t, max(2, int(np.ceil(4 * half_t)) + 1))
+    t = np.linspace(-half_w, half_w, max(2, int(np.ceil(4 * half_w)) + 1))
+    pts = []
+    for sign in (-1, 1):
+        for a in s:
+            for b in t:
+                pts.append((sign * centre + a) * along + b * across)
+    return np.unique(np.rint(np.asarray(pts)).astype(np.int64), axis=0)
+
+
+def finger_max(heightmap: np.ndarray, theta: float, cfg: SimConfig) -> np.ndarray:
+    """(H, W) highest heightmap value under either open finger for a grasp at each pixel."""
+    g = cfg.gripper
+    offs = _offsets(round(float(theta), 6), cfg.pixel_size, g.max_opening, g.finger_thickness,
+                    g.finger_width)
+    n = heightmap.shape[0]
+    pad = int(np.abs(offs).max()) + 1
+    padded = np.pad(heightmap, pad, mode="constant")  # off the map is bare table
+    out = np.zeros_like(heightmap)
+    for dr, dc in offs:
+        np.maximum(out, padded[pad + dr: pad + dr + n, pad + dc: pad + dc + n], out=out)
+    return out
+
+
+def tip_heights(heightmap: np.ndarray, cfg: SimConfig) -> np.ndarray:
+    """(H, W) fingertip height of a grasp at each pixel (primitives.grasp's rule)."""
+    g = cfg.gripper
+    return np.maximum(heightmap - g.grasp_depth, g.min_tip_height)
+
+
+def clear_maps(heightmap: np.ndarray, cfg: SimConfig) -> np.ndarray:
+    """(NUM_ANGLES, H, W) bool: the grasp at each yaw of `angles()` and pixel is clear."""
+    hm = np.asarray(heightmap, dtype=np.float32)
+    tip = tip_heights(hm, cfg)
+    return np.stack([finger_max(hm, th, cfg) < tip - TIP_CLEARANCE for th in angles()])
+
+
+def angle_index(theta: float) -> int:
+    """Index in `angles()` of the tested yaw nearest to theta (mod π)."""
+    k = np.rint((np.mod(theta + np.pi / 2, np.pi)) / (np.pi / NUM_ANGLES))
+    return int(k) % NUM_ANGLES
+
+
+def is_clear(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool:
+    """Whether one grasp (pixel, θ) keeps both fingers clear (θ taken exactly, not binned)."""
+    hm = np.asarray(heightmap, dtype=np.float32)
+    r, c = int(pixel[0]), int(pixel[1])
+    g = cfg.gripper
+    offs = _offsets(round(float(theta), 6), cfg.pixel_size, g.max_opening, g.finger_thickness,
+                    g.finger_width)
+    n = hm.shape[0]
+    rr, cc = r + offs[:, 0], c + offs[:, 1]
+    ok = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
+    under = hm[rr[ok], cc[ok]].max(initial=0.0)
+    return bool(under < tip_heights(hm[r:r + 1, c:c + 1], cfg)[0, 0] - TIP_CLEARANCE)
+
+
+def robustness(clear: np.ndarray) -> np.ndarray:
+    """(NUM_ANGLES, H, W) in [0, 1]: the fraction of grasps within ±1 pixel and ±1 yaw step of
+    each one that are clear too, so that a small error in execution still leaves it clear."""
+    c = clear.astype(np.float32)
+    c = (np.roll(c, 1, 0) + c + np.roll(c, -1, 0)) / 3  # yaw wraps around (mod π)
+    p = np.pad(c, ((0, 0), (1, 1), (1, 1)))
+    n = clear.shape[1]
+    return sum(p[:, 1 + dr: 1 + dr + n, 1 + dc: 1 + dc + n]
+               for dr in (-1, 0, 1) for dc in (-1, 0, 1)) / 9

@@ -1,0 +1,145 @@
+"""Finger clearance, the free-side oracle that uses it, and the contact-guarded push."""
+
+import numpy as np
+import pytest
+
+from pushgrasp import scenes
+from pushgrasp.agents import clearance
+from pushgrasp.agents.grasp import DualBranchGraspPolicy
+from pushgrasp.agents.oracle import FreeSideOraclePolicy, OraclePolicy
+from pushgrasp.config import SimConfig
+from pushgrasp.env import ClutterEnv
+from pushgrasp.geometry import world_to_pixel_index
+from pushgrasp.models import GraspNets
+from pushgrasp.sim import primitives
+
+CFG = SimConfig()
+
+
+def box_map(boxes) -> np.ndarray:
+    """Heightmap of axis-aligned boxes given as (x0, x1, y0, y1, height) in metres."""
+    from pushgrasp.geometry import pixel_centres
+
+    xy = pixel_centres(CFG)
+    hm = np.zeros((100, 100), dtype=np.float32)
+    for x0, x1, y0, y1, h in boxes:
+        inside = (xy[..., 0] >= x0) & (xy[..., 0] <= x1) & (xy[..., 1] >= y0) & (xy[..., 1] <= y1)
+        hm[inside] = np.maximum(hm[inside], h)
+    return hm
+
+
+def grid(n=3, side=0.04, gap=0.001):
+    step = side + gap
+    c = (np.arange(n) - (n - 1) / 2) * step
+    return box_map([(x - side / 2, x + side / 2, y - side / 2, y + side / 2, side)
+                    for x in c for y in c])
+
+
+def test_finger_on_a_neighbour_is_not_clear_across_the_free_axis_is():
+    # two 4 cm cubes side by side along x, 1 mm apart
+    hm = box_map([(-0.0405, -0.0005, -0.02, 0.02, 0.04), (0.0005, 0.0405, -0.02, 0.02, 0.04)])
+    px = world_to_pixel_index([-0.0205, 0.0], CFG)
+    assert not clearance.is_clear(hm, px, 0.0, CFG)  # closing along x: a finger on the neighbour
+    assert clearance.is_clear(hm, px, np.pi / 2, CFG)  # closing along y: both sides free
+    maps = clearance.clear_maps(hm, CFG)
+    assert maps.shape == (clearance.NUM_ANGLES, 100, 100)
+    assert maps[clearance.angle_index(np.pi / 2), px[0], px[1]]
+    assert not maps[clearance.angle_index(0.0), px[0], px[1]]
+
+
+def test_touching_grid_centre_has_no_clear_grasp_corners_do():
+    hm = grid()
+    maps = clearance.clear_maps(hm, CFG)
+    centre = world_to_pixel_index([0.0, 0.0], CFG)
+    r, c = centre
+    assert not maps[:, r - 3: r + 4, c - 3: c + 4].any()
+    corner = world_to_pixel_index([0.055, 0.055], CFG)  # near the outer corner of a corner cube
+    rr, cc = corner
+    assert maps[:, rr - 2: rr + 3, cc - 2: cc + 3].any()
+
+
+def test_grasp_agent_replaces_a_blocked_proposal_and_reports_a_blocked_scene():
+    policy = DualBranchGraspPolicy(nets=GraspNets(), clearance=True)
+    d = policy.decide(grid())
+    assert d["clear"] is True and clearance.is_clear(grid(), d["pixel"], d["theta"], CFG)
+    # a 12 cm square slab is wider than the opening every way: only its corners can be taken
+    slab = box_map([(-0.06, 0.06, -0.06, 0.06, 0.03)])
+    d = policy.decide(slab)
+    xy = CFG.pixel_size * (np.asarray(d["pixel"])[::-1] - 49.5) * [1, -1]
+    assert d["clear"] is True and np.all(np.abs(np.abs(xy) - 0.06) < 0.02)
+
+
+class _BlockedGrasp:
+    """A grasp agent stub whose every proposal is confident but has no clear grasp."""
+
+    cfg, failed, last_decision = CFG, [], None
+
+    def reset(self, seed):
+        pass
+
+    def observe(self, info):
+        pass
+
+    def decide(self, hm, explore=False):
+        return {"pixel": np.array([50, 50]), "theta": 0.0, "q": 0.99, "clear": False,
+                "patch": np.zeros((24, 24), np.float32)}
+
+
+def test_gate_pushes_when_no_grasp_is_clear_whatever_q():
+    from pushgrasp.agents.push import PushNets
+    from pushgrasp.agents.system import FullSystemPolicy
+
+    system = FullSystemPolicy(_BlockedGrasp(), PushNets().eval(), threshold=0.7)
+    system.reset(0)
+    hm = box_map([(-0.1, 0.1, -0.1, 0.1, 0.03)])
+    assert system.act({"heightmap": hm}, {})["primitive"] == 1
+    _BlockedGrasp.decide = lambda self, hm, explore=False: {
+        "pixel": np.array([50, 50]), "theta": 0.0, "q": 0.99, "clear": True,
+        "patch": np.zeros((24, 24), np.float32)}
+    system.reset(1)
+    assert system.act({"heightmap": hm}, {})["primitive"] == 0
+
+
+def _first_grasp(policy, scene_name):
+    sc = scenes.load(scene_name)
+    env = ClutterEnv(num_objects=len(sc["blocks"]))
+    obs, info = env.reset(seed=0, options={"scene": scenes.scene_options(sc)})
+    _, _, _, _, info = env.step(policy.act(obs, info))
+    return info["grasp_success"]
+
+
+def test_free_side_oracle_lifts_from_a_touching_grid_where_the_paper_oracle_fails():
+    assert _first_grasp(FreeSideOraclePolicy(), "grid_3x3")
+    assert not _first_grasp(OraclePolicy(), "grid_3x3")
+
+
+@pytest.fixture
+def tall_block():
+    from pushgrasp.sim.camera import HeightmapCamera
+    from pushgrasp.sim.scene import BlockSet, Scene
+
+    cfg = SimConfig(num_objects=1)
+    scene = Scene(cfg)
+    scene.reset(np.random.default_rng(0), blocks=BlockSet(np.array([[0.02, 0.02, 0.025]]),
+                                                          np.ones((1, 3))),
+                poses=np.array([[0.0, 0.0, 0.025, 1, 0, 0, 0]]))
+    pos, rot, half, _ = scene.active_boxes()
+    return scene, HeightmapCamera(cfg).heightmap(pos, rot, half)
+
+
+def test_guarded_push_stops_when_a_fingertip_touches_down_early(tall_block):
+    scene, hm = tall_block
+    # one pixel beside the block's −x face: the pixel is bare table (push height 1 cm), but the
+    # closed fingers (1 cm each side of the pixel along φ = 0) overlap the 5 cm tall block
+    px = world_to_pixel_index([-0.0225, 0.0], scene.cfg)
+    assert hm[px[0], px[1]] == 0.0
+    out = primitives.push(scene, hm, px, 0.0)
+    assert out.aborted
+    assert out.displacement[0] < 0.005 and scene.active[0]
+
+
+def test_unguarded_case_pushes_normally(tall_block):
+    scene, hm = tall_block
+    px = world_to_pixel_index([-0.045, 0.0], scene.cfg)  # clear of the block: a real push
+    out = primitives.push(scene, hm, px, 0.0)
+    assert not out.aborted and out.displacement[0] > 0.04
