@@ -192,6 +192,15 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def cmd_scenes(args) -> int:
+    """Top views of one scene family at a few seeds, for the README."""
+    from pushgrasp import viz
+
+    seeds = [int(s) for s in _parse_floats(args.seeds, "--seeds")]
+    print(viz.family_strip(args.family, seeds, args.out))
+    return 0
+
+
 def cmd_benchmark(args) -> int:
     from pushgrasp import benchmark
     from pushgrasp.evaluate import write_json
@@ -397,6 +406,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--push-out", default="docs/fig3c_push_training.png")
     p.add_argument("--out", default="docs/fig3ab_grasp_training.png")
     p.set_defaults(func=cmd_curves)
+
+    p = sub.add_parser("scenes", help="pictures of a scene family: top views of a few seeds")
+    p.add_argument("--family", required=True, choices=("pile", "dense", "packed", "mixture"))
+    p.add_argument("--seeds", default="1000000,1000001,1000002,1000003",
+                   help="comma-separated scene seeds (default: the first four test seeds)")
+    p.add_argument("--out", required=True, help="PNG file")
+    p.set_defaults(func=cmd_scenes)
 
     p = sub.add_parser("benchmark", help="simulator speed for several block counts")
     p.add_argument("--objects", default="10,25,50", help="comma-separated block counts")

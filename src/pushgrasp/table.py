@@ -130,11 +130,24 @@ def challenging_jobs(episodes: int) -> list[tuple[int, dict]]:
 
 
 # --------------------------------------------------------------------------- the table
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95% Wilson score interval of a proportion: unlike the normal approximation it stays
+    inside [0, 1] and does not collapse to ± 0 at 0% or 100%."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
 def run_rows(episodes: int, suite: str = "pile", workers: int | None = None,
              objects: int | None = None, rows=None, progress: bool = True,
-             jobs: Jobs | None = None) -> list[dict]:
+             jobs: Jobs | None = None, done: dict | None = None,
+             on_row=None) -> list[dict]:
     """Evaluate every row (or the keys in `rows`) on the suite's episodes (or on `jobs`,
-    already built); one result dict per row."""
+    already built); one result dict per row. Rows in `done` ({key: result}) are kept as they
+    are; `on_row(results so far)` is called after each row that ran."""
     chosen = list(ROWS)
     if rows:
         keys = {r.key for r in ROWS}
@@ -146,6 +159,9 @@ def run_rows(episodes: int, suite: str = "pile", workers: int | None = None,
     jobs = jobs or suite_jobs(suite, episodes, objects)  # bad scene files fail before any row
     results = []
     for row in chosen:
+        if done and row.key in done:
+            results.append(done[row.key])
+            continue
         base = {"key": row.key, "label": row.label, "policy": row.policy,
                 "policy_kwargs": row.kwargs,
                 "published": row.published.__dict__ if row.published else None}
@@ -159,7 +175,10 @@ def run_rows(episodes: int, suite: str = "pile", workers: int | None = None,
         n = s["episodes"]
         c = s["completion"]
         s["completion_ci95"] = 1.96 * math.sqrt(c * (1 - c) / n) if n > 1 else 0.0  # binomial
+        s["completion_wilson95"] = wilson_interval(round(c * n), n)
         results.append({**s, **base, "available": True, "wall_s": time.perf_counter() - t})
+        if on_row is not None:
+            on_row(results)
     return results
 
 
@@ -167,6 +186,12 @@ def _pct(m, h=None) -> str:
     if m is None or (isinstance(m, float) and math.isnan(m)):
         return "–"
     return f"{100 * m:.1f}" + (f" ± {100 * h:.1f}" if h is not None and not math.isnan(h) else "")
+
+
+def _wilson_text(r: dict) -> str:
+    lo, hi = r.get("completion_wilson95") or wilson_interval(
+        round(r["completion"] * r["episodes"]), r["episodes"])
+    return f"{100 * r['completion']:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
 def _published_text(p: dict | None) -> str:
@@ -190,7 +215,7 @@ def to_markdown(results: list[dict], suite: str, episodes: int, objects,
         f"emptied before 10 failures in a row (blocks knocked off count as removed, as in the "
         f"paper). *Published* figures come from other simulators and object sets.",
         "",
-        "| Method | Completion % | Completion, paper def. % | Grasp success % | Action efficiency % | VPG-style GS / AE % "
+        "| Method | Completion % [Wilson 95%] | Completion, paper def. % | Grasp success % | Action efficiency % | VPG-style GS / AE % "
         "| Actions / ep | Pushes / ep | Lost / ep | Decision ms | Published (labelled) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -200,7 +225,7 @@ def to_markdown(results: list[dict], suite: str, episodes: int, objects,
             lines.append(f"| {r['label']} | not available: {r['reason']} | | | | | | | | | {pub} |")
             continue
         lines.append(
-            f"| {r['label']} | {_pct(r['completion'], r['completion_ci95'])} | "
+            f"| {r['label']} | {_wilson_text(r)} | "
             f"{_pct(r.get('completion_paper'))} | "
             f"{_pct(r['grasp_success'], r['grasp_success_ci95'])} | "
             f"{_pct(r['action_efficiency'], r['action_efficiency_ci95'])} | "
@@ -270,16 +295,32 @@ def plot_table(results: list[dict], path, title: str = "") -> str:
 
 def make_table(episodes: int, suite: str = "pile", workers: int | None = None,
                out: str = "results/table", objects: int | None = None, rows=None,
-               command: str = "", progress: bool = True, cards: bool = False) -> dict:
+               command: str = "", progress: bool = True, cards: bool = False,
+               resume: bool = False) -> dict:
     """Run the rows and write table.md, table.csv, table.json and table.png into `out`; with
-    cards, also record each learned row's metrics in its weights' model card."""
+    cards, also record each learned row's metrics in its weights' model card.
+
+    Every finished row is also saved at once as out/rows/<key>.json, so a stopped table loses
+    at most the row it was running; with resume, the rows saved there for the same suite,
+    episodes and objects are kept and only the others run (two tables with different --rows
+    may share one out folder; a last --resume run then writes the whole table)."""
     from pushgrasp.evaluate import write_json
 
     t = time.perf_counter()
     jobs = suite_jobs(suite, episodes, objects)
     suite = jobs.suite
-    results = run_rows(episodes, suite, workers, objects, rows, progress, jobs=jobs)
     os.makedirs(out, exist_ok=True)
+    stamp = {"suite": suite, "episodes": episodes, "objects": objects}
+    done = _finished_rows(os.path.join(out, "rows"), stamp) if resume else {}
+
+    def save(partial):
+        os.makedirs(os.path.join(out, "rows"), exist_ok=True)
+        row = partial[-1]
+        write_json({**stamp, "command": command, "row": row},
+                   os.path.join(out, "rows", f"{row['key']}.json"))
+
+    results = run_rows(episodes, suite, workers, objects, rows, progress, jobs=jobs, done=done,
+                       on_row=save)
     md = to_markdown(results, suite, episodes, objects, arrangements=bool(jobs.scenes))
     files = [os.path.join(out, f"table.{ext}") for ext in ("md", "csv", "json", "png")]
     with open(files[0], "w") as f:
@@ -292,6 +333,24 @@ def make_table(episodes: int, suite: str = "pile", workers: int | None = None,
     if cards:
         files += record_in_cards(results, suite, command)
     return {"markdown": md, "rows": results, "files": files, "suite": suite}
+
+
+def _finished_rows(folder: str, stamp: dict) -> dict:
+    """{key: row} of the rows saved in `folder` by earlier runs with the same stamp (suite,
+    episodes, objects); unreadable or mismatched files are ignored (those rows run again)."""
+    import glob
+    import json
+
+    done = {}
+    for path in sorted(glob.glob(os.path.join(folder, "*.json"))):
+        try:
+            with open(path) as f:
+                saved = json.load(f)
+        except (OSError, ValueError):
+            continue
+        if all(saved.get(k) == v for k, v in stamp.items()) and saved["row"].get("available"):
+            done[saved["row"]["key"]] = saved["row"]
+    return done
 
 
 def record_in_cards(results: list[dict], suite: str, command: str) -> list[str]:

@@ -75,6 +75,25 @@ def save_summary(first: np.ndarray, last: np.ndarray, text: str, path: str) -> s
     return path
 
 
+def family_strip(family: str, seeds: list[int], path: str) -> str:
+    """Colour top views of the scenes of `family` at `seeds`, side by side, in one PNG."""
+    import dataclasses
+
+    from PIL import Image
+
+    from pushgrasp.env import ClutterEnv
+
+    env = ClutterEnv(sim=dataclasses.replace(SimConfig(), scene_family=family))
+    views = []
+    for s in seeds:
+        env.reset(seed=int(s))
+        views.append(np.pad(env.render(), ((2, 2), (2, 2), (0, 0)), constant_values=255))
+    image = Image.fromarray(np.concatenate(views, axis=1))
+    image = image.resize((image.width * 3, image.height * 3), Image.NEAREST)
+    image.save(path)
+    return str(path)
+
+
 def plot_push_curve(history: list[dict], path: str, window: int = 20) -> str:
     """Fig. 3c analogue: grasp success per episode (and its rolling mean) while the push
     agent trains, with pushes per episode on a second axis."""

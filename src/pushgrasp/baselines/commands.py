@@ -57,7 +57,7 @@ def cmd_table(args) -> int:
     rows = args.rows.split(",") if args.rows else None
     result = make_table(args.episodes, suite=args.suite, workers=args.workers, out=args.out,
                         objects=args.objects, rows=rows, command=_command_line(),
-                        progress=not args.quiet, cards=args.cards)
+                        progress=not args.quiet, cards=args.cards, resume=args.resume)
     print(result["markdown"])
     print(f"wrote {', '.join(result['files'])}")
     return 0
@@ -116,6 +116,9 @@ def add_commands(subparsers) -> None:
     s.add_argument("--out", default="results/table", help="folder for table.md/.csv/.json/.png")
     s.add_argument("--cards", action="store_true",
                    help="also record each learned row's metrics in its weights' model card")
+    s.add_argument("--resume", action="store_true",
+                   help="keep the rows OUT/table.json already holds for this suite and episode "
+                        "count; run only the others (table.json is saved after every row)")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_table)
 
