@@ -241,3 +241,21 @@ def test_random_is_the_pile_suite(tmp_path):
         assert main(argv) == 0
         rows[suite] = json.loads((tmp_path / suite / "table.json").read_text())["rows"][0]
     assert no_timing(rows["random"]["per_episode"]) == no_timing(rows["pile"]["per_episode"])
+
+
+@pytest.mark.parametrize("suite", ["pile", "dense", "packed", "challenging"])
+def test_every_table_row_runs_on_every_suite(suite, tmp_path):
+    """Table 1 end to end: one episode per row and suite (2 blocks for generated scenes)."""
+    from pushgrasp.table import ROWS
+
+    out = tmp_path / suite
+    argv = ["table", "--suite", suite, "--episodes", "1", "--workers", "1", "--quiet",
+            "--out", str(out)]
+    assert main(argv + ([] if suite == "challenging" else ["--objects", "2"])) == 0
+    rows = json.loads((out / "table.json").read_text())["rows"]
+    assert [r["key"] for r in rows] == [r.key for r in ROWS]
+    for r in rows:
+        assert r["available"], r
+        (episode,) = r["per_episode"]
+        assert episode["actions"] == episode["grasps"] + episode["pushes"] > 0
+    assert sorted(p.stem for p in (out / "rows").glob("*.json")) == sorted(r.key for r in ROWS)

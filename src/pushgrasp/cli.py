@@ -34,6 +34,10 @@ def _policy_kwargs(args) -> dict:
         if not 0.0 <= args.threshold <= 1.0:
             raise ConfigError(f"--threshold must be within [0, 1], got {args.threshold}")
         kwargs["threshold"] = args.threshold
+    if getattr(args, "grasp_weights", None):
+        kwargs["grasp_weights"] = args.grasp_weights
+    if getattr(args, "clearance", None) is not None:
+        kwargs["clearance"] = args.clearance
     return kwargs
 
 
@@ -312,7 +316,8 @@ def cmd_curves(args) -> int:
         if not file:
             raise ConfigError(f"--eval takes NAME=FILE.json, got {item!r}")
         with open(file) as f:
-            evaluations[name] = json.load(f)
+            data = json.load(f)
+        evaluations[name] = data.get("row", data)  # a table row file (OUT/rows/KEY.json) too
     if args.run and not os.path.isdir(args.run):
         raise FileNotFoundError(f"run directory {args.run!r} does not exist")
     path = viz.plot_learning_curves(evaluations, args.run, args.out)
@@ -332,6 +337,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--policy", default=default, help="policy name (oracle, random, ...)")
         p.add_argument("--weights", help="weights file instead of the shipped one")
         p.add_argument("--threshold", type=float, help="push threshold τ for gated policies")
+        p.add_argument("--grasp-weights", help="full: the grasp agent's weights (default: the "
+                                                "shipped grasp_for_push.safetensors)")
+        p.add_argument("--clearance", action=argparse.BooleanOptionalAction, default=None,
+                       help="grasp agents: the finger-clearance check at evaluation (default: "
+                            "on, off for grasp-paper)")
         p.add_argument("--objects", type=int, help="blocks per scene (default 25)")
         p.add_argument("--sim", action="append", metavar="KEY=VALUE",
                        help="override a SimConfig field (repeatable), e.g. workspace_size=0.6 "

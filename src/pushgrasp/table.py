@@ -61,6 +61,15 @@ PAPER = "paper (25 blocks, other simulator)"
 VPG_PAPER = "VPG paper (30 objects, other simulator, VPG's metrics)"
 
 
+VPG_CHALLENGING = "VPG paper, its 11 challenging arrangements (other simulator, VPG's metrics)"
+PUBLISHED_CHALLENGING = {
+    "vpg": Published(VPG_CHALLENGING, 0.827, 0.772, 0.601),
+    "vpg-grasp-only": Published(VPG_CHALLENGING, 0.406, 0.517, 0.517),
+}
+"""Published figures printed instead of the random-pile ones on the challenging suite and on
+folders of scene files (hand-made arrangements, as VPG's challenging cases are)."""
+
+
 @dataclass(frozen=True)
 class Row:
     key: str
@@ -162,9 +171,12 @@ def run_rows(episodes: int, suite: str = "pile", workers: int | None = None,
         if done and row.key in done:
             results.append(done[row.key])
             continue
+        published = row.published
+        if jobs.scenes:  # arrangements: VPG's challenging cases are the published reference
+            published = PUBLISHED_CHALLENGING.get(row.key)
         base = {"key": row.key, "label": row.label, "policy": row.policy,
                 "policy_kwargs": row.kwargs,
-                "published": row.published.__dict__ if row.published else None}
+                "published": published.__dict__ if published else None}
         reason = availability(row)
         if reason is not None:
             results.append({**base, "available": False, "reason": reason})

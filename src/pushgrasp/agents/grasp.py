@@ -17,7 +17,9 @@ pixel and a yaw step of error. ``decide`` reports ``clear``: False when no pixel
 grasp, which the full system treats as a grasp that would fail (it pushes).
 
 Exploration (training only): ε-greedy over the occupied pixels and Gaussian noise of std
-``angle_noise`` (rad) on θ (TD3's exploration noise).
+``angle_noise`` (rad) on θ (TD3's exploration noise). With ``explore_clearance`` the greedy
+(non-random) proposals pass through the clearance check before the noise, so that the angle
+critic learns the value of the grasps the agent will actually make at evaluation.
 """
 
 from __future__ import annotations
@@ -54,7 +56,8 @@ class DualBranchGraspPolicy:
     def __init__(self, nets: GraspNets | None = None, weights=None, epsilon: float = 0.0,
                  angle_noise: float = 0.0, avoid_failed: bool = True, avoid_radius: int = 2,
                  mask_table: bool = True, centre: bool = True, clearance: bool = True,
-                 sim: SimConfig | None = None, name: str | None = None):
+                 explore_clearance: bool = False, sim: SimConfig | None = None,
+                 name: str | None = None):
         from pushgrasp.weights import load_weights
 
         self.nets = nets if nets is not None else GraspNets()
@@ -66,6 +69,7 @@ class DualBranchGraspPolicy:
         self.avoid_failed, self.avoid_radius, self.mask_table = avoid_failed, avoid_radius, mask_table
         self.centre = centre
         self.clearance = clearance
+        self.explore_clearance = explore_clearance
         if name:
             self.name = name
         self.rng = np.random.default_rng(0)
@@ -97,7 +101,8 @@ class DualBranchGraspPolicy:
         hm = check_heightmap(hm, self.cfg.heightmap_size)
         scores = self.nets.position(normalize_heights(hm)[None, None])[0].numpy()
         mask = self.candidate_mask(hm)
-        if explore and self.rng.uniform() < self.epsilon:
+        random_pick = explore and self.rng.uniform() < self.epsilon
+        if random_pick:
             idx = np.flatnonzero(mask.ravel())
             flat = int(idx[self.rng.integers(len(idx))])
         else:
@@ -107,15 +112,15 @@ class DualBranchGraspPolicy:
         pt = normalize_heights(patch)[None, None]
         code = self.nets.actor(pt)[0].numpy().astype(np.float64)
         theta = float(decode_grasp_angle(code))
+        clear = None
+        if self.clearance and (not explore or (self.explore_clearance and not random_pick)):
+            pixel, theta, code, clear = self._clear_grasp(hm, scores, mask, pixel, theta, code)
+            patch = crop_patch(hm, pixel, PATCH_SIZE)
+            pt = normalize_heights(patch)[None, None]
         if explore and self.angle_noise > 0:
             theta = float(np.mod(theta + self.rng.normal(0, self.angle_noise) + np.pi / 2, np.pi)
                           - np.pi / 2)
             code = encode_grasp_angle(theta)
-        clear = None
-        if self.clearance and not explore:
-            pixel, theta, code, clear = self._clear_grasp(hm, scores, mask, pixel, theta, code)
-            patch = crop_patch(hm, pixel, PATCH_SIZE)
-            pt = normalize_heights(patch)[None, None]
         if self.centre and not explore:
             moved = centre_grasp(hm, pixel, theta, self.cfg)
             if not np.array_equal(moved, pixel) and (
@@ -182,3 +187,10 @@ def build(weights=None, name: str = "grasp", **kw) -> DualBranchGraspPolicy:
                          f"(options: weights, {', '.join(sorted(allowed))})")
     path = weights if weights is not None else shipped(name)
     return DualBranchGraspPolicy(weights=path, name=name, **kw)
+
+
+def build_paper(weights=None, clearance: bool = False, **kw) -> DualBranchGraspPolicy:
+    """Registry builder of ``grasp-paper``: the paper-faithful agent (shipped
+    grasp-paper.safetensors: the paper's centre oracle, loose piles), without the clearance
+    check unless asked for."""
+    return build(weights=weights, name="grasp-paper", clearance=clearance, **kw)

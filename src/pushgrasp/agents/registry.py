@@ -15,7 +15,7 @@ _BUILTIN: dict[str, tuple[str, dict]] = {
     "random": ("pushgrasp.agents.random_policy:RandomPolicy", {}),
     "pretrained": ("pushgrasp.agents.grasp:build", {"name": "pretrained"}),
     "grasp": ("pushgrasp.agents.grasp:build", {"name": "grasp"}),
-    "grasp-paper": ("pushgrasp.agents.grasp:build", {"name": "grasp-paper", "clearance": False}),
+    "grasp-paper": ("pushgrasp.agents.grasp:build_paper", {}),
     "full": ("pushgrasp.agents.system:build", {}),
     "vpg": ("pushgrasp.agents.vpg:build", {"name": "vpg"}),
     "vpg-grasp-only": ("pushgrasp.agents.vpg:build", {"name": "vpg-grasp-only"}),

@@ -10,6 +10,7 @@ Bad input raises ValueError / ConfigError with a one-line message (the CLI print
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import shlex
@@ -57,7 +58,8 @@ def cmd_train(args) -> int:
     if args.stage != "grasp":
         raise ValueError(f"unknown training stage {args.stage!r}; available: grasp, push")
     cfg = GraspRLConfig(grasps=args.grasps, seed=args.seed, threads=args.threads,
-                        bc_weight=args.bc_weight, scene_family=args.family)
+                        bc_weight=args.bc_weight, scene_family=args.family,
+                        explore_clearance=args.explore_clearance)
     init = args.init or str(shipped("pretrained"))
     card = run_grasp_rl(init, args.out, cfg, args.run_dir, args.data, resume=args.resume,
                         command=_command_line(), progress=not args.quiet)
@@ -75,6 +77,8 @@ def cmd_train_push(args) -> int:
                        scene_family=args.family)
     if args.pushes is not None:
         cfg = dataclasses.replace(cfg, pushes=args.pushes)
+    if args.max_episodes is not None:
+        cfg = dataclasses.replace(cfg, max_episodes=args.max_episodes)
     out = args.out if args.out != "runs/grasp/grasp.safetensors" else "runs/push/push.safetensors"
     run_dir = args.run_dir if args.run_dir != "runs/grasp" else "runs/push"
     grasp = args.grasp_weights or str(shipped("grasp"))
@@ -107,7 +111,8 @@ def _train_vpg_variants(steps: int, family: str, out_dir: str, command: str) -> 
 def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: int,
                  grasps: int, eval_episodes: int = 0, progress: bool = True,
                  pushes: int = 0, family: str = "mixture", oracle: str = "oracle-free",
-                 vpg_steps: int = 0, push_episodes: int | None = None) -> dict:
+                 vpg_steps: int = 0, push_episodes: int | None = None,
+                 explore_clearance: bool = True) -> dict:
     """collect → pretrain → train grasp (→ train push when pushes > 0) from scratch; writes the
     weights + cards into out_dir, each stage's logs and checkpoints under out_dir/logs/, and a
     timing summary pipeline.json. With vpg_steps > 0 both VPG baselines are trained for that
@@ -140,7 +145,8 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     times["pretrain_s"] = time.perf_counter() - t
     t = time.perf_counter()
     gr = str(out / "grasp.safetensors")
-    run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps, scene_family=family),
+    run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps, scene_family=family,
+                                        explore_clearance=explore_clearance),
                  str(out / "logs" / "grasp"), data, command=cmd, progress=progress)
     times["train_grasp_s"] = time.perf_counter() - t
     if pushes > 0:
@@ -181,7 +187,8 @@ def cmd_pipeline(args) -> int:
     s = run_pipeline(args.out_dir, args.data, args.episodes, args.workers, args.epochs,
                      args.grasps, args.eval_episodes, progress=not args.quiet,
                      pushes=args.pushes, family=args.family, oracle=args.oracle,
-                     vpg_steps=args.vpg_steps, push_episodes=args.push_episodes)
+                     vpg_steps=args.vpg_steps, push_episodes=args.push_episodes,
+                     explore_clearance=args.explore_clearance)
     print(json.dumps(s, indent=1))
     return 0
 
@@ -249,6 +256,11 @@ def add_commands(subparsers) -> None:
                                                          "(default: the shipped grasp weights)")
     s.add_argument("--train-grasp", action="store_true",
                    help="push stage: keep training the grasp agent (co-training)")
+    s.add_argument("--max-episodes", type=int, default=None,
+                   help="push stage: stop after this many episodes (default 600)")
+    s.add_argument("--explore-clearance", action=argparse.BooleanOptionalAction,
+                   default=g.explore_clearance,
+                   help="grasp stage: greedy exploration grasps pass the finger-clearance check")
     family_option(s, g.scene_family)
     s.set_defaults(func=cmd_train)
 
@@ -270,6 +282,9 @@ def add_commands(subparsers) -> None:
     family_option(s, c.scene_family)
     s.add_argument("--oracle", choices=["oracle-free", "oracle"], default=c.oracle,
                    help="labelling oracle (default %(default)s)")
+    s.add_argument("--explore-clearance", action=argparse.BooleanOptionalAction,
+                   default=g.explore_clearance,
+                   help="grasp RL explores through the finger-clearance check")
     s.add_argument("--vpg-steps", type=int, default=0,
                    help="also train both VPG baselines for this many actions each, beside ours")
     s.set_defaults(func=cmd_pipeline)

@@ -53,6 +53,11 @@ class GraspRLConfig:
     epsilon_end: float = 0.02
     angle_noise: float = 0.15
     """Std (rad) of the Gaussian exploration noise on θ."""
+    explore_clearance: bool = True
+    """Pass greedy exploration grasps through the finger-clearance check (agents.grasp), so the
+    critic's Q describes the grasps made at evaluation; False explores as the paper's agent.
+    Chosen on validation seeds: with it the full system (τ = 0.7) pushed 0.5 instead of 1.8
+    times per pile episode and 1.25 instead of 1.7 per dense one, at the same grasp success."""
     position_lr: float = 5e-5
     bc_weight: float = 0.5
     """Weight of the pretraining loss on oracle data (position CE); 0 to disable."""
@@ -83,7 +88,8 @@ class GraspTrainer:
                                        scene_family=cfg.scene_family).validate()
         self.env = ClutterEnv(sim=self.sim)
         self.policy = DualBranchGraspPolicy(nets=nets, epsilon=cfg.epsilon_start,
-                                            angle_noise=cfg.angle_noise)
+                                            angle_noise=cfg.angle_noise,
+                                            explore_clearance=cfg.explore_clearance)
         self.td3 = TD3(nets.actor, nets.critic, cfg.td3)
         self.pos_opt = torch.optim.Adam(nets.position.parameters(), lr=cfg.position_lr)
         self.buffer = ReplayBuffer(cfg.replay_capacity, self.sim.heightmap_size, PATCH_SIZE)

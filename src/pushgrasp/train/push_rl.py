@@ -247,7 +247,8 @@ class PushTrainer:
         gs = info["successes"] / info["grasps"] if info["grasps"] else 0.0
         row = {"episode": self.episode, "seed": seed, "grasp_success": gs,
                "action_efficiency": info["successes"] / max(info["actions"], 1),
-               "pushes": info["pushes"], "cleared": bool(info["is_success"]),
+               "pushes": info["pushes"], "actions": info["actions"],
+               "cleared": bool(info["is_success"]),
                "mean_push_reward": float(np.mean(rewards)) if rewards else None,
                "total_pushes": self.pushes}
         self.history.append(row)
