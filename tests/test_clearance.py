@@ -143,3 +143,15 @@ def test_unguarded_case_pushes_normally(tall_block):
     px = world_to_pixel_index([-0.045, 0.0], scene.cfg)  # clear of the block: a real push
     out = primitives.push(scene, hm, px, 0.0)
     assert not out.aborted and out.displacement[0] > 0.04
+
+
+def test_exploring_through_the_check_makes_greedy_grasps_clear_and_random_ones_free():
+    hm = grid()
+    greedy = DualBranchGraspPolicy(nets=GraspNets(), epsilon=0.0, angle_noise=0.0,
+                                   explore_clearance=True)
+    d = greedy.decide(hm, explore=True)
+    assert d["clear"] is True and clearance.is_clear(hm, d["pixel"], d["theta"], CFG)
+    paper = DualBranchGraspPolicy(nets=GraspNets(), epsilon=0.0, angle_noise=0.0)
+    assert paper.decide(hm, explore=True)["clear"] is None  # explores as the paper's agent
+    wild = DualBranchGraspPolicy(nets=GraspNets(), epsilon=1.0, explore_clearance=True)
+    assert wild.decide(hm, explore=True)["clear"] is None  # ε-random picks stay unchecked

@@ -86,3 +86,17 @@ def test_table_rows_are_recorded_in_the_model_cards_of_their_weights(tmp_path):
     entry = card["metrics"]["test"]["table random: Grasp agent only"]
     assert entry["completion"] == 0.5 and "per_episode" not in entry
     assert entry["command"] == "pushgrasp table --episodes 2"
+
+
+def test_paired_difference_matches_a_hand_count():
+    from pushgrasp.table import paired_difference
+
+    def ep(seed, s, g, a):
+        return {"seed": seed, "successes": s, "grasps": g, "actions": a}
+
+    ours = {"per_episode": [ep(1, 4, 4, 5), ep(2, 3, 4, 4), ep(3, 2, 2, 2)]}
+    ref = {"per_episode": [ep(1, 4, 5, 5), ep(2, 3, 3, 3), ep(4, 1, 1, 1)]}  # seed 4 unshared
+    mean, half, n = paired_difference(ours, ref, "action_efficiency")
+    assert n == 2 and abs(mean - ((0.8 - 0.8) + (0.75 - 1.0)) / 2) < 1e-12 and half > 0
+    mean, _, _ = paired_difference(ours, ref, "grasp_success")
+    assert abs(mean - ((1.0 - 0.8) + (0.75 - 1.0)) / 2) < 1e-12

@@ -244,7 +244,51 @@ def to_markdown(results: list[dict], suite: str, episodes: int, objects,
             f"{_pct(r['vpg_grasp_success'])} / {_pct(r['vpg_action_efficiency'])} | "
             f"{r['mean_actions']:.1f} | {r['mean_pushes']:.2f} | {r['mean_lost']:.2f} | "
             f"{r['decision_ms']:.1f} | {pub} |")
+    lines += paired_lines(results)
     return "\n".join(lines)
+
+
+PAIRED_REFERENCES = ("vpg-grasp-only", "vpg")
+"""Rows every other learned row is compared with, episode by episode on the shared seeds."""
+
+
+def paired_difference(row: dict, ref: dict, metric: str) -> tuple[float, float, int] | None:
+    """(mean, 95% half-width, n) of the per-episode difference row − ref in `metric`
+    ("grasp_success" S/G or "action_efficiency" S/A) over the seeds both ran; the normal
+    approximation on paired differences, which removes the scene-to-scene variance both share."""
+    def value(e):
+        den = e["grasps"] if metric == "grasp_success" else e["actions"]
+        return e["successes"] / den if den else None
+
+    ours = {e["seed"]: value(e) for e in row.get("per_episode", [])}
+    theirs = {e["seed"]: value(e) for e in ref.get("per_episode", [])}
+    d = np.array([ours[s] - theirs[s] for s in ours
+                  if s in theirs and ours[s] is not None and theirs[s] is not None])
+    if len(d) < 2:
+        return None
+    return float(d.mean()), float(1.96 * d.std(ddof=1) / math.sqrt(len(d))), len(d)
+
+
+def paired_lines(results: list[dict]) -> list[str]:
+    """Markdown lines: each learned row's paired difference from the VPG rows (if present)."""
+    by_key = {r["key"]: r for r in results if r.get("available")}
+    refs = [by_key[k] for k in PAIRED_REFERENCES if k in by_key]
+    rows = [r for r in results if r.get("available") and r["key"] not in PAIRED_REFERENCES
+            and r["key"] not in ("random", "oracle", "oracle-free")]
+    if not refs or not rows:
+        return []
+    lines = ["", "Paired differences on the same seeds (row − reference, percentage points, "
+                 "mean ± 95% CI of the per-episode difference):", "",
+             "| Method | " + " | ".join(f"ΔGS vs {r['label']} | ΔAE vs {r['label']}" for r in refs)
+             + " |", "|---|" + "---|---|" * len(refs)]
+    for r in rows:
+        cells = []
+        for ref in refs:
+            for metric in ("grasp_success", "action_efficiency"):
+                p = paired_difference(r, ref, metric)
+                cells.append("–" if p is None else f"{100 * p[0]:+.1f} ± {100 * p[1]:.1f}")
+        lines.append(f"| {r['label']} | " + " | ".join(cells) + " |")
+    return lines
 
 
 CSV_FIELDS = ("key", "label", "policy", "available", "reason", "episodes", "completion",
