@@ -23,7 +23,7 @@ for suite in pile packed; do
     --family "$suite" --out "results/sweep-$suite"
 done
 # learning curves need the training logs of a pipeline run (RUN=its --out-dir)
-RUN=${RUN:-runs/pipeline-v3}
+RUN=${RUN:-runs/pipeline-v3b}
 if [[ -d "$RUN/logs/grasp" ]]; then
   "$PG" curves --eval pretrained=results/table-pile/rows/pretrained.json \
     --eval grasp=results/table-pile/rows/grasp.json \

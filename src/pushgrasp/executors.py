@@ -103,7 +103,7 @@ def weight_files(task: EpisodeTask) -> dict[str, Path]:
     files = {k: Path(task.policy_kwargs[k]) for k in WEIGHT_KEYS
              if task.policy_kwargs.get(k) is not None}
     name = task.policy_name
-    if name in ("grasp", "pretrained", "vpg", "vpg-grasp-only"):
+    if name in ("grasp", "grasp-paper", "pretrained", "vpg", "vpg-grasp-only"):
         files.setdefault("weights", shipped(name))
     elif name == "full":
         files.setdefault("weights", shipped("push"))

@@ -220,6 +220,8 @@ def to_markdown(results: list[dict], suite: str, episodes: int, objects,
     from pushgrasp.config import SimConfig
 
     n = "per arrangement" if arrangements else objects or SimConfig().num_objects
+    if suite == "packed" and not arrangements:
+        n = f"10–{n} (packed clusters)"
     lines = [
         f"Table 1 — suite `{suite}`, {episodes} episodes per row, blocks: {n}. Ours: mean over "
         f"all episodes ± 95% CI (GS = S/G, AE = S/A); VPG-style: over completed episodes, "
