@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
-# Train the grasp agent from scratch (collect → pretrain → train grasp), timed, then evaluate
-# both policies on 100 test seeds and copy the weights + model cards into the package.
-#   scripts/train_all.sh            # ≈ 25–35 min on a 2-core CPU
-#   EVAL=20 scripts/train_all.sh    # shorter evaluation
-#   scripts/train_all.sh --pushes 400   # also train the push agent (the full system)
+# Train everything from scratch with `pushgrasp pipeline` (collect → pretrain → train grasp
+# → train push, and the VPG baselines beside them with --vpg-steps), timed, then copy the
+# weights + model cards into the package. The shipped weights:
+#   EVAL=0 scripts/train_all.sh --episodes 150 --epochs 8 --grasps 1500 --pushes 400 \
+#       --push-episodes 100 --vpg-steps 7500          # ≈ 45 min on a 2-core CPU
+#   EVAL=20 scripts/train_all.sh ...   # also evaluate pretrained and grasp on 20 pile test seeds
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-EVAL=${EVAL:-100}
+EVAL=${EVAL:-0}
 OUT=${OUT:-runs/pipeline}
 "$PY" -m pushgrasp.train.commands pipeline --out-dir "$OUT" --eval-episodes "$EVAL" "$@"
 if [[ "${SHIP:-1}" == 1 ]]; then
@@ -17,5 +18,8 @@ if [[ "${SHIP:-1}" == 1 ]]; then
     cp "$OUT"/push.safetensors "$OUT"/push.json "$OUT"/grasp_for_push.safetensors \
        "$OUT"/grasp_for_push.json src/pushgrasp/weights/
   fi
+  for v in vpg vpg-grasp-only; do
+    if [[ -f "$OUT/$v.safetensors" ]]; then cp "$OUT/$v.safetensors" "$OUT/$v.json" src/pushgrasp/weights/; fi
+  done
   echo "shipped weights into src/pushgrasp/weights/"
 fi

@@ -35,7 +35,6 @@ from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angl
 from pushgrasp.models import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT
 
-
 MIN_ROBUSTNESS = 0.5
 """A replacement grasp must stay clear for at least half of the grasps within a pixel and a yaw
 step of it (clearance.robustness), so that execution error does not defeat it."""

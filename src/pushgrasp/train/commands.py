@@ -118,8 +118,8 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     timing summary pipeline.json. With vpg_steps > 0 both VPG baselines are trained for that
     many actions each in a second process, beside our stages after the collection (the two
     cores are then shared: one for them, one for ours)."""
-    from concurrent.futures import ProcessPoolExecutor
     import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
 
     from pushgrasp.train.collect import CollectConfig, collect
     from pushgrasp.train.grasp_rl import GraspRLConfig, run_grasp_rl
