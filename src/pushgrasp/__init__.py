@@ -9,3 +9,11 @@ register(id="pushgrasp/Clutter-v0", entry_point="pushgrasp.env:ClutterEnv")
 for _family in ("Pile", "Dense", "Packed", "Mixture"):
     register(id=f"pushgrasp/{_family}-v0", entry_point="pushgrasp.env:make_family_env",
              kwargs={"family": _family.lower()})
+
+
+def load_policy(name: str = "full", threshold: float | None = 0.7, weights=None, **kwargs):
+    """A shipped policy for robot code (see pushgrasp.robot): ``decide(heightmap)`` → Decision
+    with a world-frame grasp or push, ``report(success)`` after a grasp."""
+    from pushgrasp.robot import load_policy as _load
+
+    return _load(name, threshold=threshold, weights=weights, **kwargs)

@@ -94,6 +94,25 @@ def family_strip(family: str, seeds: list[int], path: str) -> str:
     return str(path)
 
 
+def decision_picture(heightmap: np.ndarray, decision, cfg: SimConfig, path: str) -> str:
+    """The heightmap with a robot Decision drawn on it (pushgrasp act --picture)."""
+    fig, ax = plt.subplots(figsize=(4.2, 4.4), dpi=110)
+    ax.imshow(heightmap, cmap="viridis")
+    angle = decision.extra.get("theta") if decision.primitive == "grasp" else decision.extra.get("phi")
+    if angle is None:  # policies without those details: recover the angle from the pose
+        angle = (decision.grasp["yaw"] if decision.grasp else
+                 float(np.arctan2(decision.push["end"][1] - decision.push["start"][1],
+                                  decision.push["end"][0] - decision.push["start"][0])))
+    draw_action(ax, {"primitive": 0 if decision.primitive == "grasp" else 1,
+                     "pixel": decision.pixel, "angle": [angle]}, cfg, q=decision.q,
+                tau=decision.threshold)
+    ax.set_xticks([]), ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return str(path)
+
+
 def plot_push_curve(history: list[dict], path: str, window: int = 20) -> str:
     """Fig. 3c analogue: grasp success per episode (and its rolling mean) while the push
     agent trains, with pushes per episode on a second axis."""
