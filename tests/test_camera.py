@@ -100,3 +100,36 @@ def test_robot_policy_report_feeds_the_failed_grasp_memory():
     second = policy.decide(obs["heightmap"])  # the same scene: the failed pixel is avoided
     assert first.primitive == second.primitive == "grasp"
     assert np.abs(np.subtract(first.pixel, second.pixel)).max() > 2
+
+
+def test_env_camera_option_projects_the_depth_image_and_noise_leaves_the_scene_alone():
+    import dataclasses
+
+    from pushgrasp.config import ConfigError, SimConfig
+
+    def env(camera):
+        return ClutterEnv(sim=dataclasses.replace(SimConfig(), num_objects=6, camera=camera))
+
+    exact, projected, noisy = env("exact"), env("projected"), env("projected-noisy")
+    hm_e = exact.reset(seed=21)[0]["heightmap"]
+    hm_p = projected.reset(seed=21)[0]["heightmap"]
+    hm_n = noisy.reset(seed=21)[0]["heightmap"]
+    assert np.array_equal(exact.scene.block_positions(), noisy.scene.block_positions())
+    assert (np.abs(hm_p - hm_e) < 0.005).mean() >= 0.95
+    assert not np.array_equal(hm_n, hm_p)
+    assert np.array_equal(hm_n, env("projected-noisy").reset(seed=21)[0]["heightmap"])
+    with pytest.raises(ConfigError, match="camera"):
+        SimConfig(camera="kinect").validate()
+
+
+def test_depth_noise_grows_with_range_and_drops_edges():
+    from pushgrasp.sim.rgbd_camera import DepthNoise
+
+    rng = np.random.default_rng(0)
+    flat = np.full((200, 200), 0.4), np.full((200, 200), 1.4)
+    near, far = (DepthNoise(dropout=0.0).apply(d, rng) - d for d in flat)
+    assert far.std() > 1.5 * near.std() > 0
+    step = np.full((50, 50), 0.5)
+    step[:, 25:] = 0.45  # a 5 cm jump: an edge
+    out = DepthNoise(dropout=1.0).apply(step, rng)
+    assert np.all(out[:, 24:26] == 0) and np.all(out[:, :20] > 0)

@@ -12,7 +12,7 @@ import os
 import shlex
 import sys
 
-from pushgrasp.config import EPISODE_TIMEOUT_S, SCENE_FAMILIES, TEST_SEED_START, ConfigError
+from pushgrasp.config import CAMERAS, EPISODE_TIMEOUT_S, SCENE_FAMILIES, TEST_SEED_START, ConfigError
 from pushgrasp.executors import ExecutorError
 
 
@@ -80,6 +80,13 @@ def _env_kwargs(args) -> dict:
     if objects is not None and objects <= 0:
         raise ConfigError(f"--objects must be positive, got {objects}")
     kwargs = _parse_sim(getattr(args, "sim", None))
+    camera = getattr(args, "camera", None)
+    if camera is not None:
+        import dataclasses
+
+        from pushgrasp.config import SimConfig
+
+        kwargs["sim"] = dataclasses.replace(kwargs.get("sim", SimConfig()), camera=camera).validate()
     if objects is not None:
         kwargs["num_objects"] = objects
     return kwargs
@@ -418,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--sim", action="append", metavar="KEY=VALUE",
                        help="override a SimConfig field (repeatable), e.g. workspace_size=0.6 "
                             "or gripper.max_opening=0.07")
+        p.add_argument("--camera", choices=CAMERAS, default=None,
+                       help="what the agents see: the exact top-down map (default), the "
+                            "simulated depth camera projected into it, or that with noise")
 
     def scene_source_options(p, one_scene: bool = False):
         g = p.add_mutually_exclusive_group()

@@ -61,6 +61,8 @@ class GripperConfig:
         return self.max_opening / 2
 
 
+CAMERAS = ("exact", "projected", "projected-noisy")
+"""How the observation's heightmap is made (SimConfig.camera)."""
 SCENE_FAMILIES = ("pile", "dense", "packed", "mixture")
 """Scene families (pushgrasp.sim.families): today's loose piles, VPG-like dense piles, packed
 clusters, and a per-episode mixture of the three for training."""
@@ -106,6 +108,11 @@ class SimConfig:
     """Side of the square, centred on the workspace, into which dense scenes are dropped."""
     packed_max_gap: float = 0.005
     """Widest gap between neighbours in a packed cluster (narrower than a finger)."""
+    camera: str = "exact"
+    """What the agents see: "exact" (the top-down map ray-cast at each cell centre), "projected"
+    (the paper's path: a pinhole depth camera 0.5 m above the workspace centre, its depth image
+    projected into the grid; pushgrasp.perception) or "projected-noisy" (the same with
+    sim.rgbd_camera.DepthNoise: range noise, edge dropouts, a small calibration error)."""
     gripper: GripperConfig = field(default_factory=GripperConfig)
 
     @property
@@ -144,6 +151,8 @@ class SimConfig:
         if not self.block_max_side <= self.dense_max_side < self.gripper.max_opening * 2:
             raise ConfigError(f"dense_max_side must lie in [block_max_side, 2 × max_opening), "
                               f"got {self.dense_max_side}")
+        if self.camera not in CAMERAS:
+            raise ConfigError(f"camera must be one of {', '.join(CAMERAS)}, got {self.camera!r}")
         if not 0 < self.dense_square <= self.workspace_size:
             raise ConfigError(f"dense_square must lie in (0, workspace_size], got {self.dense_square}")
         return self

@@ -86,6 +86,13 @@ class ClutterEnv(gym.Env):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        if self.sim_cfg.camera == "projected-noisy":  # its own stream: scenes stay as without it
+            from pushgrasp.sim import rgbd_camera as rc
+
+            self._camera_rng = np.random.default_rng(
+                [int(self.np_random.bit_generator.state["state"]["state"] % 2**63), 17])
+            self._true_camera_pose = rc.DepthNoise().miscalibrate(rc.overhead_pose(),
+                                                                  self._camera_rng)
         scene_spec = (options or {}).get("scene")
         if scene_spec is not None:
             half = np.asarray(scene_spec["half_sizes"], dtype=np.float64)
@@ -156,7 +163,23 @@ class ClutterEnv(gym.Env):
 
     def _refresh(self) -> None:
         pos, rot, half, _ = self.scene.active_boxes()
-        self._heightmap = self.camera.heightmap(pos, rot, half)
+        if self.sim_cfg.camera == "exact":
+            self._heightmap = self.camera.heightmap(pos, rot, half)
+            return
+        from pushgrasp.perception import heightmap_from_depth
+        from pushgrasp.sim import rgbd_camera as rc
+
+        k, believed = rc.default_intrinsics(), rc.overhead_pose()
+        true_pose, noise = believed, None
+        if self.sim_cfg.camera == "projected-noisy":
+            noise = rc.DepthNoise()
+            true_pose = self._true_camera_pose
+        depth = rc.depth_image(k, true_pose, pos, rot, half)
+        if noise is not None:
+            depth = noise.apply(depth, self._camera_rng)
+        ws = self.sim_cfg.workspace_size / 2
+        self._heightmap = heightmap_from_depth(depth, k, believed, (-ws, ws, -ws, ws),
+                                               self.sim_cfg.heightmap_size).heightmap
 
     def _obs(self) -> dict:
         return {"heightmap": self._heightmap.copy()}
