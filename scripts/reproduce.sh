@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Every result in the README, from the shipped weights, on test seeds (1 000 000 onwards):
 # Table 1 on all four suites (pile, dense and packed scene families on EPISODES test seeds each,
-# challenging: 2 episodes per arrangement), the τ sweeps, simulator speed and decision latency,
-# and the pictures. About 40 minutes on a 2-core CPU.
+# challenging: 2 episodes per arrangement), the camera robustness rows, the τ sweeps, simulator
+# speed and decision latency, the camera examples and the pictures. About 80 minutes on a
+# 2-core CPU. The validation figures behind the design decisions: scripts/validate.sh.
 #   scripts/reproduce.sh                 # everything
 #   EPISODES=20 scripts/reproduce.sh     # a quicker, noisier pass
 # Results go to results/, pictures to docs/. A table that is stopped keeps its finished rows
@@ -18,6 +19,17 @@ W=${WORKERS:-2}
 "$PG" table --suite dense --episodes "$EP" --workers "$W" --out results/table-dense --cards --resume
 "$PG" table --suite packed --episodes "$EP" --workers "$W" --out results/table-packed --cards --resume
 "$PG" table --suite challenging --episodes 24 --workers "$W" --out results/table-challenging --cards --resume
+mkdir -p results/robustness
+for suite in packed pile; do
+  for cam in projected projected-noisy; do
+    "$PG" evaluate --policy full --threshold 0.7 --family "$suite" --camera "$cam" --episodes "$EP" \
+      --workers "$W" --out "results/robustness/full-$suite-$cam.json"
+  done
+done
+"$PG" render-depth --family packed --seed 1000002 --out-dir examples/camera
+"$PG" render-depth --family packed --seed 1000002 --tilt 30 --out-dir examples/camera-tilted
+"$PG" act --depth examples/camera/depth.png --intrinsics examples/camera/K.json \
+  --camera-pose examples/camera/T.json --out examples/camera/decision.json --picture docs/act_decision.png
 for suite in pile packed; do
   "$PG" sweep --thresholds 0.5,0.6,0.7,0.8,0.9 --episodes "$SWEEP_EP" --workers "$W" \
     --family "$suite" --out "results/sweep-$suite"
