@@ -24,7 +24,7 @@ class OraclePolicy:
         return make_action(0, blocks["pixel"][i], float(blocks["yaw"][i]))
 
 
-class FreeSideOraclePolicy:
+class FreeSideOraclePolicy(OraclePolicy):
     """An oracle that knows which sides of a block are free: the labels for packed clutter.
 
     Blocks are taken tallest first (as the paper's oracle), using ground truth for which block
@@ -43,15 +43,10 @@ class FreeSideOraclePolicy:
 
         self.cfg = sim or SimConfig()
 
-    def reset(self, seed: int) -> None:
-        pass
-
     def act(self, obs: dict, info: dict) -> dict:
         from pushgrasp.agents import clearance
 
         blocks = info["blocks"]
-        if len(blocks["ids"]) == 0:
-            raise ValueError("the oracle needs at least one block on the table")
         hm = np.asarray(obs["heightmap"], dtype=np.float32)
         clear = clearance.clear_maps(hm, self.cfg)
         robust = clearance.robustness(clear)
@@ -66,5 +61,4 @@ class FreeSideOraclePolicy:
             dist = np.hypot(rows - centre[0], cols - centre[1])
             k, r, c = np.unravel_index(int(np.argmax(best - 1e-3 * dist[None])), best.shape)
             return make_action(0, (r, c), float(clearance.angles()[k]))
-        i = int(np.argmax(blocks["height"]))
-        return make_action(0, blocks["pixel"][i], float(blocks["yaw"][i]))
+        return super().act(obs, info)  # no clear grasp (or no block): the paper oracle's

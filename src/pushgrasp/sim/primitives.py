@@ -55,32 +55,22 @@ def _teleport(scene: Scene, q: np.ndarray) -> None:
     mujoco.mj_forward(scene.model, d)
 
 
-def _move(scene: Scene, target: np.ndarray, duration: float, hold: float = 0.0) -> None:
-    """Drive the servos from their current setpoints to target along a straight line."""
+def _move(scene: Scene, target: np.ndarray, duration: float, hold: float = 0.0,
+          stop=None) -> bool:
+    """Drive the servos from their current setpoints to target along a straight line.
+
+    With `stop` (a callable), the motion ends as soon as stop() is true after a setpoint
+    update, without the hold; return whether that happened."""
     d, dt = scene.data, scene.cfg.timestep
     start = d.ctrl[:6].copy()
     chunks = max(1, int(np.ceil(duration / (dt * _CHUNK))))
     for k in range(1, chunks + 1):
         d.ctrl[:6] = start + (target - start) * (k / chunks)
         scene.step(_CHUNK)
+        if stop is not None and stop():
+            return True
     if hold > 0:
         scene.step(max(1, int(hold / dt)))
-
-
-
-
-def _descend_guarded(scene: Scene, target: np.ndarray, duration: float) -> bool:
-    """Like `_move` down to target, but stop at the first contact of a finger with a block;
-    return whether that happened (the fingers touched down early)."""
-    d, dt = scene.data, scene.cfg.timestep
-    start = d.ctrl[:6].copy()
-    chunks = max(1, int(np.ceil(duration / (dt * _CHUNK))))
-    for k in range(1, chunks + 1):
-        d.ctrl[:6] = start + (target - start) * (k / chunks)
-        scene.step(_CHUNK)
-        if scene.touching_fingers().any():
-            return True
-    scene.step(max(1, int(0.02 / dt)))
     return False
 
 
@@ -137,7 +127,9 @@ def push(scene: Scene, heightmap: np.ndarray, pixel, phi: float) -> PushOutcome:
               g.min_tip_height)
     shut = -0.01  # finger setpoint past closed: the fingers squeeze together and stay shut
     _teleport(scene, np.array([x, y, start_z, yaw, 0.0, 0.0]))
-    if _descend_guarded(scene, np.array([x, y, tip, yaw, shut, shut]), (start_z - tip) / g.speed):
+    touched = lambda: scene.touching_fingers().any()  # noqa: E731  (a finger met a block)
+    if _move(scene, np.array([x, y, tip, yaw, shut, shut]), (start_z - tip) / g.speed, 0.02,
+             stop=touched):
         z = float(scene.data.qpos[2])
         _move(scene, np.array([x, y, z + 0.05, yaw, shut, shut]), 0.05 / g.speed, 0.02)
         scene.park_gripper()

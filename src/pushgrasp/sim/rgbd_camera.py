@@ -16,6 +16,7 @@ the same boxes the top-down heightmap camera casts against, so the two can be co
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -33,10 +34,18 @@ class Intrinsics:
     height: int
 
     def rays(self) -> np.ndarray:
-        """(height·width, 3) ray directions in the camera frame, z component 1, row-major."""
-        v, u = np.mgrid[0:self.height, 0:self.width].astype(np.float64)
-        return np.stack([(u - self.cx) / self.fx, (v - self.cy) / self.fy,
-                         np.ones_like(u)], axis=-1).reshape(-1, 3)
+        """(height·width, 3) ray directions in the camera frame, z component 1, row-major
+        (computed once per camera: read-only)."""
+        return _rays(self)
+
+
+@lru_cache(maxsize=8)
+def _rays(k: Intrinsics) -> np.ndarray:
+    v, u = np.mgrid[0:k.height, 0:k.width].astype(np.float64)
+    rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones_like(u)], axis=-1)
+    rays = rays.reshape(-1, 3)
+    rays.flags.writeable = False
+    return rays
 
 
 def default_intrinsics(width: int = 640, height: int = 480, fov_deg: float = 70.0) -> Intrinsics:
