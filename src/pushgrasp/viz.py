@@ -53,12 +53,46 @@ def frame(color_image: np.ndarray, heightmap: np.ndarray, action: dict | None, c
     return image
 
 
-def save_animation(frames: list[np.ndarray], path: str, fps: float = 2.0) -> str:
-    """Write frames as an animated GIF (loops forever)."""
-    import imageio.v2 as imageio
+ANIMATION_FPS = 2.0
+"""Frames per second of the demo's GIFs (one frame per action; the env's ``render_fps``)."""
 
+
+def gif_frame_ms(fps: float) -> int:
+    """Frame delay in milliseconds for `fps`, as a GIF can hold it (whole centiseconds, ≥ 10 ms).
+
+    GIF stores delays in hundredths of a second, and Pillow's ``duration`` is milliseconds:
+    imageio's v2 ``mimsave(duration=1 / fps)`` (seconds, its old unit) wrote a 0 ms delay,
+    which viewers play at their own arbitrary speed.
+    """
+    if not fps > 0:
+        raise ValueError(f"fps must be positive, got {fps!r}")
+    return max(10, 10 * round(100.0 / fps))
+
+
+def save_animation(frames: list[np.ndarray], path: str, fps: float = ANIMATION_FPS) -> str:
+    """Write frames (H, W, 3) uint8 as an animated GIF at `fps`, looping forever."""
+    from PIL import Image
+
+    if not frames:
+        raise ValueError("save_animation needs at least one frame")
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    imageio.mimsave(path, frames, duration=1.0 / fps, loop=0)
+    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=gif_frame_ms(fps),
+                   loop=0)
+    return path
+
+
+def retime_gif(path: str, fps: float = ANIMATION_FPS) -> str:
+    """Rewrite an existing GIF with the frame delay of `fps`, frames unchanged (for GIFs
+    written before the delay was fixed, e.g. docs/demo/episode.gif)."""
+    from PIL import Image, ImageSequence
+
+    with Image.open(path) as gif:
+        frames = [f.convert("RGB") for f in ImageSequence.Iterator(gif)]
+    tmp = path + ".tmp.gif"
+    frames[0].save(tmp, save_all=True, append_images=frames[1:], duration=gif_frame_ms(fps),
+                   loop=0)
+    os.replace(tmp, path)
     return path
 
 
