@@ -2,10 +2,16 @@
 
 Loading is strict: a missing or extra key, a shape or dtype mismatch, a file that is not
 safetensors (a pickle, a truncated download) — each is a ValueError with a one-line message.
+
+Every card :func:`save_weights` writes carries, besides what its trainer puts in it, the
+fields of :data:`CARD_FIELDS`: ``license`` (the package's, MIT), ``intended_use``,
+``limitations`` (derived from the card's ``sim_config`` where it has one) and
+``weights_sha256`` (of the safetensors file beside it; :func:`verify_card` checks it).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -25,9 +31,83 @@ def card_path(weights_path) -> Path:
     return Path(weights_path).with_suffix(".json")
 
 
+LICENSE = "MIT"
+"""Licence of the shipped weights: the package's (LICENSE at the repository root)."""
+
+INTENDED_USE = (
+    "Research and teaching: reproducing and comparing push-grasp policies for clearing a table "
+    "of blocks in pushgrasp's MuJoCo simulator (ClutterEnv), from top-down heightmaps. Not for "
+    "controlling a real robot.")
+
+CARD_FIELDS = ("license", "intended_use", "limitations", "weights_sha256")
+"""Fields every model card written by save_weights carries."""
+
+
+def sha256_file(path) -> str:
+    """Hex sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def card_limitations(card: dict) -> list[str]:
+    """What a card's weights were not trained or tested for, from its ``sim_config`` (or its
+    source card's) where it has one."""
+    sim = card.get("sim_config") or (card.get("source_card") or {}).get("sim_config") or {}
+    out = ["Simulation only: trained and tested in pushgrasp's MuJoCo simulator (a floating "
+           "parallel-jaw gripper, rigid boxes); not validated on a real robot or camera."]
+    if sim.get("heightmap_size") and sim.get("workspace_size"):
+        n, ws = int(sim["heightmap_size"]), float(sim["workspace_size"])
+        out.append(f"Fixed input grid: {n}x{n} heightmaps over a {ws:g} m workspace "
+                   f"({1000 * ws / n:g} mm/pixel); another heightmap_size or workspace_size "
+                   f"needs resampling or retraining.")
+    if sim.get("block_min_side") and sim.get("block_max_side"):
+        family = sim.get("scene_family") or "pile"
+        top = sim["block_max_side"]
+        if family in ("dense", "mixture") and sim.get("dense_max_side"):
+            top = max(top, sim["dense_max_side"])
+        out.append(f"Trained on '{family}' scenes of {sim.get('num_objects', '?')} boxes with "
+                   f"sides {100 * sim['block_min_side']:g}-{100 * top:g} cm "
+                   f"(camera '{sim.get('camera', 'exact')}'); other shapes, sizes and cameras "
+                   f"are untested unless metrics.test names them.")
+    out.append("Test metrics are estimates over the fixed test seeds their entries name; "
+               "read them with their intervals.")
+    return out
+
+
+def add_card_fields(card: dict, weights_path) -> dict:
+    """Fill card's CARD_FIELDS in place (licence, intended use and limitations only where the
+    card has none; weights_sha256 always, from the file at weights_path); return the card."""
+    card.setdefault("license", LICENSE)
+    card.setdefault("intended_use", INTENDED_USE)
+    card.setdefault("limitations", card_limitations(card))
+    card["weights_sha256"] = sha256_file(weights_path)
+    return card
+
+
+def verify_card(weights_path) -> dict:
+    """The card beside weights_path, after checking it has CARD_FIELDS and that its sha256 is
+    the file's; ValueError naming the first problem."""
+    card = load_card(weights_path)
+    if not card:
+        raise ValueError(f"weights file {str(weights_path)!r} has no model card beside it")
+    missing = [k for k in CARD_FIELDS if not card.get(k)]
+    if missing:
+        raise ValueError(f"model card {str(card_path(weights_path))!r} lacks "
+                         f"{', '.join(missing)}")
+    actual = sha256_file(weights_path)
+    if card["weights_sha256"] != actual:
+        raise ValueError(f"model card {str(card_path(weights_path))!r} names sha256 "
+                         f"{card['weights_sha256'][:12]}…, the weights file has {actual[:12]}…")
+    return card
+
+
 def save_weights(model: nn.Module, path, card: dict | None = None,
                  metadata: dict | None = None) -> None:
-    """Write model's state dict (and, if given, its model card as JSON beside it) atomically."""
+    """Write model's state dict (and, if given, its model card as JSON beside it) atomically.
+    The card is completed in place with :data:`CARD_FIELDS` (see :func:`add_card_fields`)."""
     from safetensors.torch import save_file
 
     path = Path(path)
@@ -41,7 +121,7 @@ def save_weights(model: nn.Module, path, card: dict | None = None,
     os.chmod(tmp, 0o666 & ~umask)  # safetensors creates 0600 files; ship them world-readable
     os.replace(tmp, path)
     if card is not None:
-        save_card(card, card_path(path))
+        save_card(add_card_fields(card, path), card_path(path))
 
 
 def save_card(card: dict, path) -> None:
