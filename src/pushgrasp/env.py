@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from pushgrasp.config import EpisodeConfig, SimConfig
-from pushgrasp.geometry import world_to_pixel_index
+from pushgrasp.geometry import direction_in_pixels, world_to_pixel_index
 from pushgrasp.sim import primitives
 from pushgrasp.sim.camera import HeightmapCamera
 from pushgrasp.sim.scene import BlockSet, Scene, SimError
@@ -46,6 +47,65 @@ def closing_yaw(rot: np.ndarray, half_sizes: np.ndarray) -> np.ndarray:
         a = order[int(np.argmin(proj))]
         yaws[i] = math.atan2(r[1, a], r[0, a])
     return (yaws + np.pi / 2) % np.pi - np.pi / 2
+
+
+GRIPPER_RGB = (255, 255, 255)
+"""Colour render() draws the gripper in (blocks are saturated colours, the table grey)."""
+
+
+def _fill_polygon(image: np.ndarray, corners: np.ndarray, rgb) -> None:
+    """Colour the pixels of image whose centres lie inside the convex polygon corners (k, 2)
+    in (row, col), edges included."""
+    n_rows, n_cols = image.shape[:2]
+    lo = np.clip(np.floor(corners.min(0)).astype(int), 0, [n_rows - 1, n_cols - 1])
+    hi = np.clip(np.ceil(corners.max(0)).astype(int), 0, [n_rows - 1, n_cols - 1])
+    rows, cols = np.mgrid[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]
+    pts = np.stack([rows.ravel(), cols.ravel()], axis=1).astype(np.float64)
+    edges = np.roll(corners, -1, axis=0) - corners
+    rel = pts[:, None, :] - corners[None, :, :]
+    cross = edges[None, :, 0] * rel[:, :, 1] - edges[None, :, 1] * rel[:, :, 0]
+    inside = np.all(cross >= -1e-9, axis=1) | np.all(cross <= 1e-9, axis=1)
+    image[pts[inside, 0].astype(int), pts[inside, 1].astype(int)] = rgb
+
+
+def _draw_segment(image: np.ndarray, start, end, rgb) -> None:
+    """Colour the pixels along the segment start → end (row, col), clipped to the image."""
+    start, end = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
+    steps = max(2, int(np.ceil(4 * np.linalg.norm(end - start))) + 1)
+    pts = np.rint(start + np.linspace(0, 1, steps)[:, None] * (end - start)).astype(int)
+    keep = np.all((pts >= 0) & (pts < image.shape[:2]), axis=1)
+    image[pts[keep, 0], pts[keep, 1]] = rgb
+
+
+def draw_gripper(image: np.ndarray, primitive: int, pixel, angle: float, cfg: SimConfig,
+                 rgb=GRIPPER_RGB) -> np.ndarray:
+    """Draw an executed action on a top view (H, W, 3) in place, in heightmap pixels.
+
+    A grasp (0) draws the open gripper's two finger footprints at ``pixel``: each finger
+    ``finger_thickness`` along the closing axis (world yaw ``angle``) by ``finger_width``
+    across it, its inner face ``max_opening / 2`` from the centre (at least one pixel each way,
+    so fingers stay visible on coarse grids). A push (1) draws an arrow from ``pixel``,
+    ``push_length`` along ``angle``. Returns image.
+    """
+    g, s = cfg.gripper, cfg.pixel_size
+    p = np.asarray(pixel, dtype=np.float64)
+    along, across = direction_in_pixels(angle), direction_in_pixels(angle + np.pi / 2)
+    if int(primitive) == GRASP:
+        half_t = max(g.finger_thickness / 2 / s, 0.5)
+        half_w = max(g.finger_width / 2 / s, 1.0)
+        offset = g.max_opening / 2 / s + half_t
+        for side in (1, -1):
+            c = p + side * offset * along
+            corners = np.array([c + a * half_t * along + b * half_w * across
+                                for a, b in ((1, 1), (1, -1), (-1, -1), (-1, 1))])
+            _fill_polygon(image, corners, rgb)
+    else:
+        end = p + along * g.push_length / s
+        _draw_segment(image, p, end, rgb)
+        head = max(2.0, 0.25 * g.push_length / s)
+        for turn in (np.pi * 5 / 6, -np.pi * 5 / 6):
+            _draw_segment(image, end, end + head * direction_in_pixels(angle + turn), rgb)
+    return image
 
 
 def make_family_env(family: str, sim: SimConfig | None = None, **kwargs) -> ClutterEnv:
@@ -107,6 +167,7 @@ class ClutterEnv(gym.Env):
         # Blocks that could not be made to rest inside the workspace are not part of the task.
         self._num_objects = int(self.scene.active.sum())
         self._done = False
+        self._last_action = None  # render() draws no gripper before the first action
         self._refresh()
         return self._obs(), self._info(grasp_success=False, primitive=None)
 
@@ -114,6 +175,7 @@ class ClutterEnv(gym.Env):
         if self._done:
             raise RuntimeError("step() called on a finished episode; call reset()")
         primitive, pixel, angle = self._validate(action)
+        self._last_action = (primitive, pixel, angle)  # drawn by render()
         c = self._counts
         sim_error = None
         success = False
@@ -153,6 +215,28 @@ class ClutterEnv(gym.Env):
         return self._obs(), float(success), terminated, truncated, info
 
     def render(self):
+        """With ``render_mode="rgb_array"``: the colour top view (H, W, 3) uint8 with the last
+        action's gripper drawn on it (:func:`draw_gripper`: the two finger footprints of a
+        grasp, the arrow of a push; nothing right after reset).
+
+        With ``render_mode=None`` Gymnasium envs return None. Until the project's own callers
+        (``demo``, ``explain``) have moved to :meth:`color_view`, this still returns the plain
+        view, with a DeprecationWarning.
+        """
+        if self.render_mode is None:
+            warnings.warn("ClutterEnv.render() with render_mode=None will return None, as in "
+                          "Gymnasium: pass render_mode='rgb_array', or call color_view()",
+                          DeprecationWarning, stacklevel=2)
+            return self.color_view()
+        image = self.color_view()
+        last = getattr(self, "_last_action", None)
+        if last is not None:
+            draw_gripper(image, *last, self.sim_cfg)
+        return image
+
+    def color_view(self) -> np.ndarray:
+        """Colour top view (H, W, 3) uint8 of the blocks on the table, nothing drawn on it,
+        whatever the render_mode (for figures that draw the next action themselves)."""
         pos, rot, half, rgb = self.scene.active_boxes()
         return self.camera.color_image(pos, rot, half, rgb)
 

@@ -121,7 +121,7 @@ def family_strip(family: str, seeds: list[int], path: str) -> str:
     views = []
     for s in seeds:
         env.reset(seed=int(s))
-        views.append(np.pad(env.render(), ((2, 2), (2, 2), (0, 0)), constant_values=255))
+        views.append(np.pad(env.color_view(), ((2, 2), (2, 2), (0, 0)), constant_values=255))
     image = Image.fromarray(np.concatenate(views, axis=1))
     image = image.resize((image.width * 3, image.height * 3), Image.NEAREST)
     image.save(path)
