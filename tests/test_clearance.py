@@ -58,6 +58,51 @@ def test_touching_grid_centre_has_no_clear_grasp_corners_do():
     assert maps[:, rr - 2: rr + 3, cc - 2: cc + 3].any()
 
 
+def test_maps_at_a_few_pixels_equal_the_whole_maps_bit_for_bit():
+    hm = grid()
+    hm[10:20, 70:90] = 0.025  # and a loose block
+    rng = np.random.default_rng(0)
+    rows, cols = rng.integers(-2, 102, 400), rng.integers(-2, 102, 400)
+    on = (rows >= 0) & (rows < 100) & (cols >= 0) & (cols < 100)
+    maps = clearance.clear_maps(hm, CFG)
+    robust = clearance.robustness(maps) * maps
+    at = clearance.clear_at(hm, rows, cols, CFG)
+    assert np.array_equal(at[:, on], maps[:, rows[on], cols[on]]) and not at[:, ~on].any()
+    assert at[:, on].any() and not at[:, on].all()
+    assert np.array_equal(clearance.robustness_at(hm, rows[on], cols[on], CFG),
+                          robust[:, rows[on], cols[on]])
+
+
+def test_the_short_search_finds_the_grasp_the_whole_maps_find():
+    from pushgrasp.agents import grasp as grasp_module
+
+    policy = DualBranchGraspPolicy(nets=GraspNets(), clearance=True)
+    rng = np.random.default_rng(1)
+    for hm in (grid(), grid(4, 0.03, 0.0), box_map([(-0.06, 0.06, -0.06, 0.06, 0.03)])):
+        scores = rng.normal(size=hm.shape).astype(np.float32)
+        mask = policy.candidate_mask(hm)
+        maps = clearance.clear_maps(hm, CFG)
+        robust = clearance.robustness(maps) * maps
+        has = mask & (robust.max(axis=0) >= grasp_module.MIN_ROBUSTNESS)
+        best = np.unravel_index(int(np.argmax(np.where(has, scores, -np.inf))), hm.shape)
+        pixel, robust_p = policy._best_clear(hm, scores, mask)
+        assert tuple(pixel) == tuple(best)
+        assert np.array_equal(robust_p, robust[:, best[0], best[1]])
+
+
+def test_table_noise_below_the_occupied_height_does_not_block_a_small_block():
+    # a 2 cm cube: its fingertips stop 4 mm above the table, so a table read 2-4 mm high
+    # (depth noise, a tilted calibration) must still count as table
+    hm = box_map([(-0.01, 0.01, -0.01, 0.01, 0.02)])
+    px = world_to_pixel_index([0.0, 0.0], CFG)
+    assert clearance.is_clear(hm, px, 0.0, CFG)
+    noisy = hm + np.where(hm > 0, 0, np.random.default_rng(2).uniform(0.002, 0.0045, hm.shape))
+    assert clearance.is_clear(noisy, px, 0.0, CFG)
+    assert clearance.clear_maps(noisy, CFG)[clearance.angle_index(0.0), px[0], px[1]]
+    raised = hm + np.where(hm > 0, 0, 0.008).astype(np.float32)  # a real 8 mm obstacle is one
+    assert not clearance.is_clear(raised, px, 0.0, CFG)
+
+
 def test_grasp_agent_replaces_a_blocked_proposal_and_reports_a_blocked_scene():
     policy = DualBranchGraspPolicy(nets=GraspNets(), clearance=True)
     d = policy.decide(grid())

@@ -17,6 +17,7 @@ the table height 0, as VPG's pipeline does; heights are clipped to [0, ∞).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -58,26 +59,40 @@ def heightmap_from_depth(depth, intrinsics, camera_to_world, workspace=(-0.25, 0
     xmin, xmax, ymin, ymax = (float(w) for w in workspace)
     if not (xmax > xmin and ymax > ymin):
         raise ValueError(f"workspace must satisfy xmin < xmax and ymin < ymax, got {workspace}")
+    # A pixel's point is z · (R · ray) + o, and R · ray depends only on the camera: cached, so
+    # each call is a few multiply-adds per pixel and one scatter-min (640 × 480 in a few ms).
     z = d.reshape(-1)
-    valid = np.isfinite(z) & (z > 0)
-    rays = intrinsics.rays()[valid]
-    points = (rays * z[valid, None]) @ t[:3, :3].T + t[:3, 3]
+    valid = (z > 0) & (z < np.inf)
+    a_x, a_y, a_z = _rotated_rays(intrinsics, tuple(t[:3, :3].ravel()))
     sx, sy = (xmax - xmin) / size, (ymax - ymin) / size
-    col = np.floor((points[:, 0] - xmin) / sx).astype(np.int64)
-    row = np.floor((ymax - points[:, 1]) / sy).astype(np.int64)
-    inside = (col >= 0) & (col < size) & (row >= 0) & (row < size)
-    col, row, height = col[inside], row[inside], points[inside, 2]
-    off = np.hypot(points[inside, 0] - (xmin + (col + 0.5) * sx),
-                   points[inside, 1] - (ymax - (row + 0.5) * sy))
+    fcol = z * (a_x / sx) + (t[0, 3] - xmin) / sx  # cell coordinates, continuous
+    frow = z * (-a_y / sy) + (ymax - t[1, 3]) / sy
+    inside = valid & (fcol >= 0) & (fcol < size) & (frow >= 0) & (frow < size)
+    idx = np.flatnonzero(inside)
+    fcol, frow = fcol[idx], frow[idx]
+    col, row = fcol.astype(np.int64), frow.astype(np.int64)  # floor: both are ≥ 0
     cell = row * size + col
-    order = np.lexsort((off, cell))
-    first = np.unique(cell[order], return_index=True)[1]
-    nearest = order[first]
+    off = ((fcol - col - 0.5) * sx) ** 2 + ((frow - row - 0.5) * sy) ** 2
+    # the nearest point of each cell: the smallest offset per cell, ties to the first pixel
+    best = np.full(size * size, np.inf)
+    np.minimum.at(best, cell, off)
+    win = np.flatnonzero(off == best[cell])[::-1]  # the first pixel written last
+    height = z[idx[win]] * a_z[idx[win]] + t[2, 3]
     hm = np.zeros(size * size)
-    hm[cell[nearest]] = np.maximum(height[nearest], 0.0)
-    seen = np.zeros(size * size, dtype=bool)
-    seen[cell[nearest]] = True
+    hm[cell[win]] = np.maximum(height, 0.0)
+    seen = np.isfinite(best)
     return Projection(hm.reshape(size, size).astype(np.float32), seen.reshape(size, size))
+
+
+@lru_cache(maxsize=8)
+def _rotated_rays(intrinsics, rotation: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each pixel's ray (z component 1) rotated into the world frame: three (N,) arrays."""
+    xn, yn = intrinsics.normalised_coordinates()
+    r = np.asarray(rotation).reshape(3, 3)
+    out = tuple(r[i, 0] * xn + r[i, 1] * yn + r[i, 2] for i in range(3))
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 # --------------------------------------------------------------------------- file formats

@@ -8,7 +8,10 @@ its top, and the grasp closes on nothing. This is how packed blocks defeat a gra
 block's centre: a finger lands on the neighbour.
 
 So the grasp is *clear* when every heightmap pixel under both footprints, widened by
-``MARGIN_PX`` for the grasp's own error, is at least ``TIP_CLEARANCE`` below the tip. It is a
+``MARGIN_PX`` for the grasp's own error, is at least ``TIP_CLEARANCE`` below the tip. Pixels at
+or below ``OCCUPIED_HEIGHT`` (5 mm) are bare table, as everywhere else in the agent: a depth
+camera's noise and calibration error lift the table by a few millimetres, which would otherwise
+block every grasp on a small block (its tips stop 4 mm above the table). It is a
 heightmap-only test (what a robot's depth camera gives), computed for every pixel and
 ``NUM_ANGLES`` yaws at once by taking maxima of shifted copies of the heightmap.
 
@@ -26,6 +29,7 @@ import numpy as np
 
 from pushgrasp.config import SimConfig
 from pushgrasp.geometry import direction_in_pixels
+from pushgrasp.rewards import OCCUPIED_HEIGHT
 
 NUM_ANGLES = 16
 """Yaws tested, every 180° / 16 = 11.25° (the closing axis is symmetric mod π)."""
@@ -40,7 +44,7 @@ def angles() -> np.ndarray:
     return -np.pi / 2 + np.pi * np.arange(NUM_ANGLES) / NUM_ANGLES
 
 
-@lru_cache(maxsize=16)
+@lru_cache(maxsize=256)  # the 16 tested yaws plus the exact yaws of recent proposals
 def _offsets(theta: float, pixel_size: float, opening: float, thickness: float,
              width: float) -> np.ndarray:
     """(M, 2) integer (row, col) offsets covered by both finger footprints at yaw theta."""
@@ -58,8 +62,15 @@ def _offsets(theta: float, pixel_size: float, opening: float, thickness: float,
     return np.unique(np.rint(np.asarray(pts)).astype(np.int64), axis=0)
 
 
+def obstacles(heightmap: np.ndarray) -> np.ndarray:
+    """The heightmap as the fingers meet it: pixels at or below OCCUPIED_HEIGHT are table (0)."""
+    hm = np.asarray(heightmap, dtype=np.float32)
+    return np.where(hm > OCCUPIED_HEIGHT, hm, np.float32(0))
+
+
 def finger_max(heightmap: np.ndarray, theta: float, cfg: SimConfig) -> np.ndarray:
-    """(H, W) highest heightmap value under either open finger for a grasp at each pixel."""
+    """(H, W) highest obstacle under either open finger for a grasp at each pixel (heightmap
+    is taken as it is: pass `obstacles(hm)`)."""
     g = cfg.gripper
     offs = _offsets(round(float(theta), 6), cfg.pixel_size, g.max_opening, g.finger_thickness,
                     g.finger_width)
@@ -81,8 +92,57 @@ def tip_heights(heightmap: np.ndarray, cfg: SimConfig) -> np.ndarray:
 def clear_maps(heightmap: np.ndarray, cfg: SimConfig) -> np.ndarray:
     """(NUM_ANGLES, H, W) bool: the grasp at each yaw of `angles()` and pixel is clear."""
     hm = np.asarray(heightmap, dtype=np.float32)
-    tip = tip_heights(hm, cfg)
-    return np.stack([finger_max(hm, th, cfg) < tip - TIP_CLEARANCE for th in angles()])
+    tip, obs = tip_heights(hm, cfg), obstacles(hm)
+    return np.stack([finger_max(obs, th, cfg) < tip - TIP_CLEARANCE for th in angles()])
+
+
+def _flat_offsets(n: int, cfg: SimConfig) -> tuple[int, list[np.ndarray]]:
+    """(pad, [per tested yaw: flat offsets into the map padded by pad]) for gathers."""
+    g = cfg.gripper
+    offs = [_offsets(round(float(th), 6), cfg.pixel_size, g.max_opening, g.finger_thickness,
+                     g.finger_width) for th in angles()]
+    pad = max(int(np.abs(o).max()) for o in offs) + 1
+    return pad, [o[:, 0] * (n + 2 * pad) + o[:, 1] for o in offs]
+
+
+def clear_at(heightmap: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+             cfg: SimConfig) -> np.ndarray:
+    """(NUM_ANGLES, P) bool: `clear_maps` at P pixels only (False off the map), for a search
+    that needs a few pixels of the maps; the same numbers as the whole maps give."""
+    hm = np.asarray(heightmap, dtype=np.float32)
+    n = hm.shape[0]
+    rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+    on = (rows >= 0) & (rows < n) & (cols >= 0) & (cols < n)
+    r, c = np.where(on, rows, 0), np.where(on, cols, 0)
+    pad, flat = _flat_offsets(n, cfg)
+    padded = np.pad(obstacles(hm), pad, mode="constant").ravel()  # off the map is bare table
+    base = (r + pad) * (n + 2 * pad) + (c + pad)
+    limit = tip_heights(hm[r, c], cfg) - TIP_CLEARANCE
+    out = np.empty((NUM_ANGLES, len(rows)), dtype=bool)
+    for k, f in enumerate(flat):
+        under = np.maximum(padded[base[:, None] + f[None, :]].max(axis=1), np.float32(0))
+        out[k] = under < limit
+    return out & on
+
+
+NEIGHBOURS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
+"""The 3 × 3 neighbourhood of `robustness`, in its order of summation."""
+
+
+def robustness_at(heightmap: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                  cfg: SimConfig) -> np.ndarray:
+    """(NUM_ANGLES, P) float32: `robustness(clear) * clear` at P pixels only, bit for bit."""
+    rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+    nr = np.stack([rows + dr for dr, _ in NEIGHBOURS], axis=1).ravel()
+    nc = np.stack([cols + dc for _, dc in NEIGHBOURS], axis=1).ravel()
+    n = np.asarray(heightmap).shape[0]
+    key = (nr + 1) * (n + 2) + (nc + 1)  # neighbourhoods overlap: each pixel tested once
+    uniq, back = np.unique(key, return_inverse=True)
+    u = clear_at(heightmap, uniq // (n + 2) - 1, uniq % (n + 2) - 1, cfg)
+    c = u[:, back].astype(np.float32).reshape(NUM_ANGLES, len(rows), 9)
+    c3 = (np.roll(c, 1, 0) + c + np.roll(c, -1, 0)) / 3
+    robust = sum(c3[:, :, j] for j in range(9)) / 9
+    return robust * c[:, :, NEIGHBOURS.index((0, 0))]
 
 
 def angle_index(theta: float) -> int:
@@ -101,7 +161,7 @@ def is_clear(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool
     n = hm.shape[0]
     rr, cc = r + offs[:, 0], c + offs[:, 1]
     ok = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
-    under = hm[rr[ok], cc[ok]].max(initial=0.0)
+    under = obstacles(hm[rr[ok], cc[ok]]).max(initial=0.0)
     return bool(under < tip_heights(hm[r:r + 1, c:c + 1], cfg)[0, 0] - TIP_CLEARANCE)
 
 

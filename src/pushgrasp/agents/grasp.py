@@ -35,6 +35,9 @@ from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angl
 from pushgrasp.models import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT
 
+SEARCH_FIRST = 48
+"""The replacement search first checks only this many top-ranked pixels (a few ms); the
+whole clearance maps are computed only when none of them has a robust clear yaw."""
 MIN_ROBUSTNESS = 0.5
 """A replacement grasp must stay clear for at least half of the grasps within a pixel and a yaw
 step of it (clearance.robustness), so that execution error does not defeat it."""
@@ -137,22 +140,37 @@ class DualBranchGraspPolicy:
         grasp by position score (see the module docstring); the proposal and False if none."""
         if clearance.is_clear(hm, pixel, theta, self.cfg):
             return pixel, theta, code, True
-        maps = clearance.clear_maps(hm, self.cfg)
-        robust = clearance.robustness(maps) * maps
-        has_clear = mask & (robust.max(axis=0) >= MIN_ROBUSTNESS)
-        if not has_clear.any():
+        p, robust_p = self._best_clear(hm, scores, mask)
+        if p is None:
             return pixel, theta, code, False
-        flat = int(np.argmax(np.where(has_clear, scores, -np.inf)))
-        p = np.array(np.unravel_index(flat, hm.shape), dtype=np.int64)
         pt = normalize_heights(crop_patch(hm, p, PATCH_SIZE))[None, None]
         c = self.nets.actor(pt)[0].numpy().astype(np.float64)
         th = float(decode_grasp_angle(c))
         if clearance.is_clear(hm, p, th, self.cfg):
             return p, th, c, True
         off = np.abs(wrap_half_turn(clearance.angles() - th))
-        k = int(np.argmax(robust[:, p[0], p[1]] - 1e-3 * off))
+        k = int(np.argmax(robust_p - 1e-3 * off))
         th = float(clearance.angles()[k])
         return p, th, encode_grasp_angle(th), True
+
+    def _best_clear(self, hm, scores, mask):
+        """(pixel, its (NUM_ANGLES,) robustness) of the highest-scoring candidate with a robust
+        clear yaw (ties to the first pixel in row-major order), or (None, None)."""
+        flat = np.flatnonzero(mask.ravel())
+        ranked = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:SEARCH_FIRST]
+        rows, cols = np.divmod(ranked, hm.shape[1])
+        robust = clearance.robustness_at(hm, rows, cols, self.cfg)
+        ok = np.flatnonzero(robust.max(axis=0) >= MIN_ROBUSTNESS)
+        if len(ok):
+            return np.array([rows[ok[0]], cols[ok[0]]], dtype=np.int64), robust[:, ok[0]]
+        maps = clearance.clear_maps(hm, self.cfg)
+        robust = clearance.robustness(maps) * maps
+        has_clear = mask & (robust.max(axis=0) >= MIN_ROBUSTNESS)
+        if not has_clear.any():
+            return None, None
+        best = int(np.argmax(np.where(has_clear, scores, -np.inf)))
+        p = np.array(np.unravel_index(best, hm.shape), dtype=np.int64)
+        return p, robust[:, p[0], p[1]]
 
     def observe(self, info: dict) -> None:
         """Update the failed-grasp memory from the info of the step just taken."""
