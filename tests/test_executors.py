@@ -75,9 +75,18 @@ def test_episode_whose_worker_keeps_dying_is_reported_and_the_run_goes_on(refere
     assert len(s["per_episode"]) == 3
 
 
-def test_worker_start_up_error_is_one_executor_error():
-    with pytest.raises(ExecutorError, match="worker start-up failed.*unknown policy"):
-        ProcessExecutor(1).run(EpisodeTask("nosuch"), SEEDS[:1])
+def test_worker_start_up_error_is_one_executor_error(tmp_path):
+    bad = tmp_path / "grasp.safetensors"
+    bad.write_bytes(b"not a safetensors file")
+    with pytest.raises(ExecutorError, match="worker start-up failed"):
+        ProcessExecutor(1).run(EpisodeTask("grasp", {"weights": str(bad)}), SEEDS[:1])
+
+
+def test_a_policy_or_option_that_does_not_exist_is_refused_when_the_task_is_made():
+    with pytest.raises(ValueError, match="unknown policy 'nosuch'"):
+        EpisodeTask("nosuch")
+    with pytest.raises(ValueError, match="policy 'vpg' takes no threshold"):
+        EpisodeTask("vpg", {"threshold": 0.7})
 
 
 def test_make_executor_rejects_bad_choices():
@@ -115,13 +124,45 @@ def test_ray_reproduces_inprocess(ray_executor, reference):
     assert [strip(o.record) for o in outcomes] == reference
 
 
-def test_ray_dead_actor_is_replaced_and_its_episode_retried(ray_executor, tmp_path, reference):
+def test_ray_retries_the_episode_of_a_dead_worker(ray_executor, tmp_path, reference):
+    """Ray's own retry (max_retries) reruns it: the driver sees one submission."""
     task = EpisodeTask("oracle", {}, {"num_objects": 1}, crash_seeds=(SEEDS[2],),
                        crash_dir=str(tmp_path))
     outcomes = ray_executor.run(task, SEEDS)
-    assert (tmp_path / f"crashed-{SEEDS[2]}").exists()
-    assert outcomes[2].attempts == 2
+    assert (tmp_path / f"crashed-{SEEDS[2]}").exists()  # the worker really did die once
+    assert all(o.error is None for o in outcomes)
     assert [strip(o.record) for o in outcomes] == reference
+
+
+def test_ray_episode_whose_worker_keeps_dying_is_reported_and_the_run_goes_on(ray_executor,
+                                                                             reference):
+    task = EpisodeTask("oracle", {}, {"num_objects": 1}, crash_seeds=(SEEDS[0],))
+    done = []
+    bad, *good = ray_executor.run(task, SEEDS, on_done=done.append)
+    assert len(done) == 3
+    assert bad.record is None and "Ray worker died (2 attempt(s))" in bad.error
+    assert bad.attempts == 1 + ray_executor.retries == 2
+    assert [strip(o.record) for o in good] == reference[1:]
+
+
+def test_ray_hung_episode_is_cancelled_after_the_timeout_and_reported(ray_executor, reference):
+    task = EpisodeTask("oracle", {}, {"num_objects": 1}, hang_seeds=(SEEDS[1],))
+    limit, ray_executor.episode_timeout = ray_executor.episode_timeout, 3.0
+    try:
+        outcomes = ray_executor.run(task, SEEDS)
+    finally:
+        ray_executor.episode_timeout = limit
+    hung = outcomes[1]
+    assert hung.record is None and "timed out after 3 s" in hung.error
+    assert [strip(outcomes[i].record) for i in (0, 2)] == [reference[0], reference[2]]
+
+
+def test_ray_worker_start_up_error_is_one_executor_error(ray_executor, tmp_path):
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"not safetensors")
+    task = EpisodeTask("grasp", {"weights": str(bad)}, {"num_objects": 1})
+    with pytest.raises(ExecutorError, match="Ray worker start-up failed.*not a valid safetensors"):
+        ray_executor.run(task, SEEDS[:2])
 
 
 def test_ray_ships_weights_through_the_object_store(ray_executor, tmp_path):

@@ -8,7 +8,7 @@ episode per seed on its workers and returns one :class:`Outcome` per seed, in se
 |---|---|---|---|
 | :class:`InProcessExecutor` | ``inprocess`` | this process | takes the caller with it |
 | :class:`ProcessExecutor` | ``processes`` (default) | ``spawn``-ed local processes | its episode is retried on a fresh process |
-| :class:`RayExecutor` | ``ray`` | Ray actors (``RAY_ADDRESS`` / ``--ray-address``, else a local Ray instance) | its episode is retried on a fresh actor |
+| :class:`RayExecutor` | ``ray`` | Ray tasks (``RAY_ADDRESS`` / ``--ray-address``, else a local Ray instance) | Ray retries its episode (``max_retries``) |
 
 Decisions:
 
@@ -22,13 +22,19 @@ Decisions:
   retried. A physics blow-up is neither: the env ends that episode normally with
   ``end_reason == "sim_error"``.
 * Ray: the weights files named in the policy's keyword arguments (or the shipped defaults) are
-  read once on the driver and ``ray.put`` into the object store once per run; each actor
-  writes them to a private temporary folder and builds its policy from there, so cluster nodes
-  need the package installed but not the driver's files. Ray is an optional extra
+  read once on the driver and ``ray.put`` into the object store once per run; a Ray worker
+  process writes them to a private temporary folder and builds its env and policy from there
+  the first time it runs an episode of the task, and keeps them for the task's next episodes
+  (one task at a time per process), so cluster nodes need the package installed but not the
+  driver's files. Each episode is one Ray task: a worker process that dies is Ray's to
+  replace, and Ray reruns the episode up to ``retries`` times (``max_retries``); a Python
+  exception is not retried (``retry_exceptions`` stays off). Ray is an optional extra
   (``pip install 'pushgrasp[ray]'``); without it ``--executor ray`` is a one-line error.
-* A local worker whose episode runs longer than ``episode_timeout`` seconds (default
+* A worker whose episode runs longer than ``episode_timeout`` seconds (default
   :data:`EPISODE_TIMEOUT_S`; a 25-block episode takes seconds) is killed and replaced, and that
   episode is reported as failed at once — a seeded episode that hung once would hang again.
+  On Ray the clock starts when the episode is submitted (at most ``workers`` are in flight)
+  and the task is cancelled with ``ray.cancel(force=True)``, which ends its worker process.
   The in-process executor cannot interrupt an episode; use processes when that matters.
 * ``EpisodeTask.crash_seeds`` is a fault-injection hook for tests: a worker process exits
   abruptly (``os._exit(70)``) when it starts one of those seeds, once per seed if
@@ -414,23 +420,52 @@ def _check_reachable(address: str, timeout: float = 5.0) -> None:
         raise ConnectionError(f"nothing answers at {hostport} ({err.strerror or err})") from None
 
 
+_RAY_WORKERS: dict[str, EpisodeWorker] = {}
+"""In a Ray worker process: the EpisodeWorker of the task it last ran (one at a time)."""
+
+
+def _ray_episode(task: EpisodeTask, key: str, blobs_box: list, seed: int) -> tuple:
+    """Body of one Ray task: build (or reuse) this process's EpisodeWorker for `task`, play
+    `seed`. blobs_box is [ObjectRef of the weight blobs], boxed so that Ray fetches the bytes
+    only when the worker is built. ("init_error", seed, message) if building fails."""
+    import ray
+
+    worker = _RAY_WORKERS.get(key)
+    if worker is None:
+        _RAY_WORKERS.clear()
+        try:
+            worker = EpisodeWorker(task, ray.get(blobs_box[0]))
+        except Exception as err:  # noqa: BLE001 - reported once by the driver
+            return "init_error", seed, one_line(err)
+        _RAY_WORKERS[key] = worker
+    return worker.run_safe(seed)
+
+
 class RayExecutor(_Executor):
-    """Ray actors (one CPU each), on the cluster at ``address`` / ``RAY_ADDRESS``, else on a
-    local Ray instance started here (and stopped by :meth:`close`)."""
+    """One Ray task (one CPU) per episode, at most ``workers`` in flight, on the cluster at
+    ``address`` / ``RAY_ADDRESS``, else on a local Ray instance started here (and stopped by
+    :meth:`close`). Ray retries an episode whose worker died (``max_retries=retries``); one
+    that outlasts ``episode_timeout`` is cancelled and reported."""
 
     name = "ray"
 
-    def __init__(self, workers: int | None = None, retries: int = 1, address: str | None = None):
+    def __init__(self, workers: int | None = None, retries: int = 1, address: str | None = None,
+                 episode_timeout: float | None = EPISODE_TIMEOUT_S):
         try:
             import ray
         except ImportError:
             raise ConfigError(f"--executor ray needs Ray, an optional extra: {RAY_EXTRA_HINT}") from None
         if workers is not None and workers <= 0:
             raise ConfigError(f"workers must be positive, got {workers}")
+        if episode_timeout is not None and episode_timeout <= 0:
+            raise ConfigError(f"episode timeout must be positive, got {episode_timeout}")
+        if retries < 0:
+            raise ConfigError(f"retries must be 0 or more, got {retries}")
         import logging
 
         self.ray = ray
         self.retries = int(retries)
+        self.episode_timeout = episode_timeout
         self.address = address or os.environ.get("RAY_ADDRESS") or None
         self._started = False
         if not ray.is_initialized():
@@ -448,44 +483,28 @@ class RayExecutor(_Executor):
                 raise ConfigError(f"cannot start or join Ray {where}: {one_line(err)}") from None
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = max(1, workers or cpus)
-
-    def _actor_class(self):
-        ray = self.ray
-
-        @ray.remote(num_cpus=1, max_restarts=0)
-        class RayEpisodeWorker:
-            def __init__(self, task, blobs):
-                self.worker = EpisodeWorker(task, blobs)
-
-            def run(self, seed):
-                return self.worker.run_safe(seed)
-
-        return RayEpisodeWorker
+        self._remote = ray.remote(num_cpus=1)(_ray_episode)
 
     def run(self, task: EpisodeTask, seeds, on_done: Callable[[Outcome], None] | None = None):
         ray = self.ray
-        from ray.exceptions import RayActorError
+        from ray import exceptions as rx
 
+        died_types = tuple(getattr(rx, n) for n in ("WorkerCrashedError", "OutOfMemoryError",
+                                                    "NodeDiedError") if hasattr(rx, n))
         seeds = [int(s) for s in seeds]
         if not seeds:
             return []
         blobs = read_weight_blobs(task)
         digest = {k: hashlib.sha256(b).hexdigest()[:12] for k, (_, b) in blobs.items()}
         self.last_blobs = digest  # for tests and logs: what went into the object store
-        blobs_ref = ray.put(blobs)  # once per run; every actor reads the same object
-        actor_cls = self._actor_class()
-        n = min(self.workers, len(seeds))
-        actors = [actor_cls.remote(task, blobs_ref) for _ in range(n)]
+        blobs_box = [ray.put(blobs)]  # once per run; every worker reads the same object
+        task_ref = ray.put(task)  # (scenes can be large) once per run too
+        key = hashlib.sha256(repr((task, sorted(digest.items()))).encode()).hexdigest()
+        remote = self._remote.options(max_retries=self.retries, retry_exceptions=False)
         queue = deque(seeds)
-        attempts: dict[int, int] = {}
         results: dict[int, Outcome] = {}
-        pending: dict = {}
-        respawns = 0
-
-        def submit(i: int) -> None:
-            s = queue.popleft()
-            attempts[s] = attempts.get(s, 0) + 1
-            pending[actors[i].run.remote(s)] = (i, s)
+        pending: dict = {}  # ObjectRef → (seed, time.monotonic() at submission)
+        died = f"Ray worker died ({1 + self.retries} attempt(s))"
 
         def finish(o: Outcome) -> None:
             results[o.seed] = o
@@ -493,38 +512,47 @@ class RayExecutor(_Executor):
                 on_done(o)
 
         try:
-            for i in range(n):
-                if queue:
-                    submit(i)
-            while pending:
-                done, _ = ray.wait(list(pending), num_returns=1)
-                ref = done[0]
-                i, s = pending.pop(ref)
+            while queue or pending:
+                while queue and len(pending) < self.workers:
+                    s = queue.popleft()
+                    pending[remote.remote(task_ref, key, blobs_box, s)] = (s, time.monotonic())
+                done, _ = ray.wait(list(pending), num_returns=1, timeout=self._wait_s(pending))
+                if not done:
+                    self._cancel_overdue(pending, finish)
+                    continue
+                s, _ = pending.pop(done[0])
                 try:
-                    kind, _, payload = ray.get(ref)
-                except RayActorError as err:
-                    if getattr(err, "actor_init_failed", False):
-                        lines = [x.strip() for x in str(err).splitlines() if x.strip()]
-                        raise ExecutorError(f"Ray worker start-up failed: "
-                                            f"{lines[-1] if lines else type(err).__name__}") from None
-                    respawns += 1
-                    if respawns > 2 * n + len(seeds):
-                        raise ExecutorError("Ray workers keep dying") from None
-                    if attempts[s] <= self.retries:
-                        queue.appendleft(s)
-                    else:
-                        finish(_attempts_exhausted(s, attempts[s], "Ray worker died"))
-                    ray.kill(actors[i])
-                    actors[i] = actor_cls.remote(task, blobs_ref)
-                else:
-                    finish(Outcome(s, record=payload, attempts=attempts[s]) if kind == "ok"
-                           else Outcome(s, error=payload, attempts=attempts[s]))
-                if queue:
-                    submit(i)
+                    kind, _, payload = ray.get(done[0])
+                except died_types:  # on every attempt Ray made
+                    finish(Outcome(s, error=died, attempts=1 + self.retries))
+                    continue
+                except rx.RayError as err:  # anything else Ray reports: this episode only
+                    finish(Outcome(s, error=one_line(err)))
+                    continue
+                if kind == "init_error":
+                    raise ExecutorError(f"Ray worker start-up failed: {payload}")
+                finish(Outcome(s, record=payload) if kind == "ok" else Outcome(s, error=payload))
         finally:
-            for a in actors:
-                ray.kill(a)
+            for ref in pending:
+                ray.cancel(ref, force=True)
         return [results[s] for s in seeds]
+
+    def _wait_s(self, pending: dict) -> float | None:
+        """Seconds until the earliest in-flight episode is overdue (None: no limit)."""
+        if self.episode_timeout is None or not pending:
+            return None
+        first = min(t for _, t in pending.values())
+        return max(0.0, first + self.episode_timeout - time.monotonic())
+
+    def _cancel_overdue(self, pending: dict, finish) -> None:
+        """Cancel (ending their worker processes) and report the episodes past the limit."""
+        now = time.monotonic()
+        for ref, (s, t) in list(pending.items()):
+            if now - t >= self.episode_timeout:
+                self.ray.cancel(ref, force=True)
+                del pending[ref]
+                finish(_attempts_exhausted(s, 1, f"episode timed out after "
+                                           f"{self.episode_timeout:g} s"))
 
     def close(self) -> None:
         if self.ray.is_initialized() and self._started:
@@ -536,7 +564,7 @@ def make_executor(name: str | None, workers: int | None = None, retries: int = 1
                   ray_address: str | None = None,
                   episode_timeout: float | None = EPISODE_TIMEOUT_S):
     """Executor by name; None picks ``processes``, or ``inprocess`` for a single worker.
-    episode_timeout applies to ``processes`` only (see the module docstring)."""
+    episode_timeout applies to ``processes`` and ``ray`` (see the module docstring)."""
     if name is None:
         name = "inprocess" if workers == 1 else "processes"
     if name not in EXECUTORS:
@@ -547,4 +575,4 @@ def make_executor(name: str | None, workers: int | None = None, retries: int = 1
         return InProcessExecutor(workers, retries)
     if name == "processes":
         return ProcessExecutor(workers, retries, episode_timeout)
-    return RayExecutor(workers, retries, address=ray_address)
+    return RayExecutor(workers, retries, address=ray_address, episode_timeout=episode_timeout)
