@@ -85,6 +85,13 @@ class EpisodeTask:
     """{seed: arrangement (pushgrasp.scenes format)}: those seeds place the given blocks
     instead of dropping a random pile (the challenging suite)."""
 
+    def __post_init__(self):
+        from pushgrasp.agents.registry import spec
+
+        s = spec(self.policy_name)  # a bad option or grid fails here, not in every episode
+        s.check(self.policy_kwargs)
+        s.check_grid(self.env_kwargs.get("sim"))
+
 
 @dataclass
 class Outcome:
@@ -97,24 +104,12 @@ class Outcome:
 
 
 # --------------------------------------------------------------------------- the worker
-WEIGHT_KEYS = ("weights", "grasp_weights")
-"""Policy keyword arguments that name weights files."""
-
-
 def weight_files(task: EpisodeTask) -> dict[str, Path]:
-    """The weights files the task's policy will read: explicit paths, else the shipped
-    defaults of the built-in policies (the registry's rules; missing files are left out)."""
-    from pushgrasp.weights import shipped
+    """The weights files the task's policy will read (its registry spec: explicit paths, else
+    the shipped defaults; missing files are left out)."""
+    from pushgrasp.agents.registry import spec
 
-    files = {k: Path(task.policy_kwargs[k]) for k in WEIGHT_KEYS
-             if task.policy_kwargs.get(k) is not None}
-    name = task.policy_name
-    if name in ("grasp", "grasp-paper", "pretrained", "vpg", "vpg-grasp-only"):
-        files.setdefault("weights", shipped(name))
-    elif name == "full":
-        files.setdefault("weights", shipped("push"))
-        g = shipped("grasp_for_push")
-        files.setdefault("grasp_weights", g if g.is_file() else shipped("grasp"))
+    files = spec(task.policy_name).weight_files(task.policy_kwargs)
     return {k: p for k, p in files.items() if p.is_file()}
 
 
@@ -157,7 +152,7 @@ class EpisodeWorker:
             self._tmp = tempfile.TemporaryDirectory(prefix="pushgrasp-weights-")
             kwargs.update(materialize_blobs(blobs, self._tmp.name))
         self.env = ClutterEnv(**task.env_kwargs)
-        self.policy = make_policy(task.policy_name, **kwargs)
+        self.policy = make_policy(task.policy_name, sim=self.env.sim_cfg, **kwargs)
         if threads and "torch" in sys.modules:  # policies without torch start faster
             sys.modules["torch"].set_num_threads(threads)
 

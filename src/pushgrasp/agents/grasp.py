@@ -192,22 +192,9 @@ class DualBranchGraspPolicy:
 
 
 def build(weights=None, name: str = "grasp", **kw) -> DualBranchGraspPolicy:
-    """Registry builder: shipped weights `name`.safetensors unless weights=PATH is given."""
-    import inspect
-
+    """Registry builder (agents/registry.py declares its options and the paper-faithful
+    ``grasp-paper``): shipped weights `name`.safetensors unless weights=PATH is given."""
     from pushgrasp.weights import shipped
 
-    allowed = set(inspect.signature(DualBranchGraspPolicy).parameters) - {"nets", "weights", "name"}
-    unknown = sorted(set(kw) - allowed)
-    if unknown:
-        raise ValueError(f"policy {name!r} takes no {', '.join(unknown)} "
-                         f"(options: weights, {', '.join(sorted(allowed))})")
     path = weights if weights is not None else shipped(name)
     return DualBranchGraspPolicy(weights=path, name=name, **kw)
-
-
-def build_paper(weights=None, clearance: bool = False, **kw) -> DualBranchGraspPolicy:
-    """Registry builder of ``grasp-paper``: the paper-faithful agent (shipped
-    grasp-paper.safetensors: the paper's centre oracle, loose piles), without the clearance
-    check unless asked for."""
-    return build(weights=weights, name="grasp-paper", clearance=clearance, **kw)

@@ -296,8 +296,8 @@ class VPGPolicy:
         return action_of(d["primitive"], d["rotation"], d["pixel"], self.nets.num_rotations)
 
 
-def build(name: str = "vpg", weights=None, threshold=None, **kw) -> VPGPolicy:
-    """Registry builder: shipped `name`.safetensors unless weights=PATH; τ is ignored."""
+def build(name: str = "vpg", weights=None, **kw) -> VPGPolicy:
+    """Registry builder: shipped `name`.safetensors unless weights=PATH."""
     from pushgrasp.weights import shipped
 
     path = weights if weights is not None else shipped(name)
