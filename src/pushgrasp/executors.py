@@ -471,7 +471,7 @@ class RayExecutor(_Executor):
                     _check_reachable(self.address)
                     ray.init(address=self.address, **opts)
                 else:
-                    ray.init(num_cpus=workers or os.cpu_count() or 1, **opts)
+                    ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, **opts)
                     self._started = True
             except Exception as err:  # ConnectionError, RuntimeError, ValueError ...
                 where = f"at {self.address!r}" if self.address else "locally"
