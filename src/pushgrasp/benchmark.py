@@ -1,4 +1,5 @@
-"""Simulator speed: heightmap, grasp, push and reset cost for 10, 25 and 50 blocks.
+"""Simulator speed: heightmap, grasp, push and reset cost for 10, 25 and 50 blocks, and what
+the paper's camera path costs (a 640 × 480 depth image, its projection into the heightmap).
 
 Medians over repeated runs on one thread. Each grasp/push is timed on a freshly reset scene at
 the oracle's target (grasp) or at the same pixel with a random direction (push), so the numbers
@@ -50,6 +51,37 @@ def measure(num_objects: int, repeats: int = 10) -> dict:
             "ms_per_push": _median_ms(pushes), "s_per_reset": float(np.median(resets))}
 
 
+def measure_camera(num_objects: int = 25, repeats: int = 10) -> dict:
+    """Milliseconds for the camera path on 25-block scenes: rendering the 640 × 480 depth
+    image, `heightmap_from_depth` (the Policy API's projection; aimed at ≤ 10 ms), the noise
+    model, beside the exact top-down map they replace."""
+    from pushgrasp.perception import heightmap_from_depth
+    from pushgrasp.sim import rgbd_camera as rc
+
+    env = ClutterEnv(sim=SimConfig(num_objects=num_objects))
+    k, pose = rc.default_intrinsics(), rc.overhead_pose()
+    noise, rng = rc.DepthNoise(), np.random.default_rng(0)
+    exact, render, project, noisy = [], [], [], []
+    for i in range(repeats):
+        env.reset(seed=TRAIN_SEED_START + 500_000 + i)
+        pos, rot, half, _ = env.scene.active_boxes()
+        for samples, work in ((exact, lambda: env.camera.heightmap(pos, rot, half)),
+                              (render, lambda: rc.depth_image(k, pose, pos, rot, half))):
+            t = time.perf_counter()
+            depth = work()
+            samples.append(time.perf_counter() - t)
+        heightmap_from_depth(depth, k, pose)  # caches the camera's rays
+        t = time.perf_counter()
+        heightmap_from_depth(depth, k, pose)
+        project.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        noise.apply(depth, rng)
+        noisy.append(time.perf_counter() - t)
+    return {"num_objects": num_objects, "image": [k.width, k.height],
+            "ms_per_exact_heightmap": _median_ms(exact), "ms_per_depth_image": _median_ms(render),
+            "ms_per_projection": _median_ms(project), "ms_per_noise": _median_ms(noisy)}
+
+
 def run(object_counts=(10, 25, 50), repeats: int = 10) -> dict:
     """Benchmark every object count; the 25-block figures are also given at the top level."""
     import torch
@@ -57,4 +89,5 @@ def run(object_counts=(10, 25, 50), repeats: int = 10) -> dict:
     torch.set_num_threads(1)
     rows = [measure(n, repeats) for n in object_counts]
     main = next((r for r in rows if r["num_objects"] == 25), rows[0])
-    return {**{k: v for k, v in main.items() if k != "num_objects"}, "scaling": rows}
+    return {**{k: v for k, v in main.items() if k != "num_objects"}, "scaling": rows,
+            "camera": measure_camera(repeats=repeats)}
