@@ -148,8 +148,17 @@ def test_registry_refuses_bad_weights_path(tmp_path):
         make_policy("grasp", weights=str(tmp_path / "none.safetensors"))
 
 
-def test_grasp_builder_refuses_unknown_options():
-    from pushgrasp.agents.grasp import build
+def test_policies_refuse_options_they_do_not_take_and_grids_they_were_not_trained_on():
+    from pushgrasp.agents import make_policy
+    from pushgrasp.config import SimConfig
 
-    with pytest.raises(ValueError, match="takes no threshold"):
-        build(threshold=0.5)
+    with pytest.raises(ValueError, match="policy 'grasp' takes no threshold"):
+        make_policy("grasp", threshold=0.5)
+    with pytest.raises(ValueError, match="policy 'oracle' takes no threshold"):
+        make_policy("oracle", threshold=0.5)
+    with pytest.raises(ValueError, match=r"trained on 100 × 100 heightmaps of 5 mm pixels"):
+        make_policy("full", sim=SimConfig(heightmap_size=120))
+    with pytest.raises(ValueError, match=r"5 mm pixels.*100 × 100 of 6"):
+        make_policy("vpg", sim=SimConfig(workspace_size=0.6))
+    policy = make_policy("grasp", sim=SimConfig(block_friction=0.8))
+    assert policy.cfg.block_friction == 0.8  # the run's SimConfig reaches the agent
