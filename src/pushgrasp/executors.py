@@ -95,7 +95,7 @@ class EpisodeTask:
 
 @dataclass
 class Outcome:
-    """One seed's result: ``record`` (an evaluate.EpisodeRecord) or ``error``."""
+    """One seed's result: ``record`` (an episode.EpisodeRecord) or ``error``."""
 
     seed: int
     record: object | None = None
@@ -170,7 +170,7 @@ class EpisodeWorker:
 
     def run(self, seed: int):
         from pushgrasp.env import ClutterEnv
-        from pushgrasp.evaluate import run_episode
+        from pushgrasp.episode import run_episode
         from pushgrasp.scenes import episode_setup
 
         self._inject_faults(seed)

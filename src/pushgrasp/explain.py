@@ -24,23 +24,29 @@ def record_episode(env, policy, seed: int, steps=None, options: dict | None = No
                    ) -> tuple[list[dict], dict]:
     """Play one episode; return rows (for viz.decision_figure) of the chosen steps (all if None,
     1-based) and the final info. options go to env.reset (e.g. {"scene": ...})."""
-    policy.reset(seed)
-    obs, info = env.reset(seed=seed, options=options)
-    rows, step, done = [], 0, not info["blocks"]["ids"].size
-    while not done:
-        color, hm = env.render(), obs["heightmap"]
-        action = policy.act(obs, info)
-        decision = getattr(policy, "last_decision", None) or {}
-        obs, _, term, trunc, info = env.step(action)
-        done, step = term or trunc, step + 1
-        if steps is None or step in steps:
+    from pushgrasp.episode import run_episode
+
+    rows, seen, last = [], {}, {}
+
+    def before(obs, info):
+        seen.update(color=env.color_view(), heightmap=obs["heightmap"])
+
+    def after(obs, action, info):
+        seen["step"] = seen.get("step", 0) + 1
+        last["info"] = info
+        if steps is None or seen["step"] in steps:
+            decision = getattr(policy, "last_decision", None) or {}
+            hm = seen["heightmap"]
             grasp = int(action["primitive"]) == 0
-            rows.append({"step": step, "color": color, "heightmap": hm,
+            rows.append({"step": seen["step"], "color": seen["color"], "heightmap": hm,
                          "position_map": position_map(policy, hm), "action": action,
                          "q": decision.get("q"), "tau": decision.get("tau"),
                          "outcome": ("grasp ✓" if info["grasp_success"] else "grasp ✗")
                          if grasp else "push"})
-    return rows, info
+
+    record = run_episode(env, policy, seed, on_step=after, options=options, before_step=before)
+    return rows, last.get("info") or {"successes": record.successes, "grasps": record.grasps,
+                                      "pushes": record.pushes}
 
 
 def sweep(thresholds, episodes: int, workers=None, seed_start=None, policy_kwargs=None,
