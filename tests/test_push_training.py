@@ -25,8 +25,8 @@ def test_push_training_assigns_rewards_updates_and_resumes(tmp_path):
     # τ = 1: every decision is a push; with no grasp at all every window closes at the
     # episode's end as failures (R_push = 0), one transition per push
     # (the episode may end early if a push sends the block off the table)
-    n = trainer.buffer.n
-    assert trainer.pushes == n >= 1 and np.all(trainer.buffer.reward[:n] == 0)
+    n = trainer.buffer.added
+    assert trainer.pushes == n >= 1 and np.all(trainer.buffer.data["reward"][:n] == 0)
     assert any(not (a == b).all() for a, b in zip(before, nets.critic.parameters()))
     assert trainer.history[0]["pushes"] == trainer.pushes
     resumed = PushTrainer(tiny_cfg(), DualBranchGraspPolicy(), PushNets(), tmp_path)

@@ -249,7 +249,7 @@ def kill_after_checkpoint(script, args, run_dir: Path, checkpoints: int = 2, tim
     """Start a training subprocess; SIGKILL it once `checkpoints` checkpoints were written."""
     p = subprocess.Popen([sys.executable, "-c", script, *args], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
-    ckpt, seen, last, t0 = run_dir / "checkpoint.pt", 0, None, time.time()
+    ckpt, seen, last, t0 = run_dir / "latest", 0, None, time.time()  # updated by every commit
     while time.time() - t0 < timeout and p.poll() is None:
         m = ckpt.stat().st_mtime_ns if ckpt.exists() else None
         if m is not None and m != last:
@@ -310,13 +310,22 @@ def test_push_training_killed_resumes_and_completes(tmp_path, grasp_init):
 
 
 def test_resume_never_unpickles_a_crafted_checkpoint(tmp_path, grasp_init):
-    """A run dir whose checkpoint.pt is a crafted pickle: --resume refuses it in one line."""
+    """A run dir whose checkpoint state files are crafted pickles (with manifests that match
+    them): --resume refuses it in one line."""
+    import hashlib
+
     run = tmp_path / "run"
     r = subprocess.run([sys.executable, "-c", GRASP_SCRIPT, str(grasp_init), str(tmp_path), "4"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
     marker = tmp_path / "UNPICKLED"
-    torch.save(Evil(marker), run / "checkpoint.pt")
+    for folder in run.glob("checkpoint-*"):
+        torch.save(Evil(marker), folder / "state.safetensors")
+        manifest = json.loads((folder / "MANIFEST.json").read_text())
+        data = (folder / "state.safetensors").read_bytes()
+        manifest["files"]["state.safetensors"] = {"sha256": hashlib.sha256(data).hexdigest(),
+                                                  "bytes": len(data)}
+        (folder / "MANIFEST.json").write_text(json.dumps(manifest))
     # The grasp CLI's --resume path, with the same tiny run dir.
     r = subprocess.run(CLI + ["train", "grasp", "--init", str(grasp_init), "--grasps", "8",
                               "--bc-weight", "0", "--run-dir", str(run), "--resume", "--quiet",

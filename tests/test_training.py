@@ -10,8 +10,10 @@ from torch.nn import functional as F
 from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError
 from pushgrasp.models import GraspNets
 from pushgrasp.train.collect import CollectConfig, collect, load_dataset
+from pushgrasp.train.grasp_rl import angle_batch
 from pushgrasp.train.pretrain import PretrainConfig, d4_transform, evaluate_split, pretrain
-from pushgrasp.train.td3 import TD3, AngleBatch, ReplayBuffer, TD3Config, polyak
+from pushgrasp.train.replay import ReplayBuffer, grasp_fields
+from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config, polyak
 
 
 def _batch(n=16, seed=0):
@@ -67,14 +69,36 @@ def test_polyak_exact():
 
 
 def test_replay_buffer_is_bounded():
-    buf = ReplayBuffer(3, size=8, patch=4)
+    buf = ReplayBuffer(3, grasp_fields(size=8, patch=4))
     for i in range(5):
         buf.add(heightmap=np.zeros((8, 8)), pixel=[i, i], r_pos=i, patch=np.zeros((4, 4)),
                 code=[0, 1], r_ang=i, next_patch=np.zeros((4, 4)), done=1.0)
-    assert len(buf) == 3
+    assert len(buf) == 3 and buf.added == 5 and buf.pos == 2
     assert sorted(buf.data["r_ang"]) == [2, 3, 4]
-    b = buf.angle_batch(np.array([0, 1]))
+    b = angle_batch(buf, np.array([0, 1]))
     assert isinstance(b, AngleBatch) and b.patch.shape == (2, 1, 4, 4)
+    with pytest.raises(ValueError, match="missing field"):
+        buf.add(heightmap=np.zeros((8, 8)))
+
+
+def test_replay_state_round_trips_and_grows_oldest_first():
+    from pushgrasp.train.replay import push_fields
+
+    buf = ReplayBuffer(3, push_fields(patch=2))
+    for i in range(5):
+        buf.add(patch=np.full((2, 2), i), code=[i, 0], reward=i)
+    arrays, counters = buf.state()
+    same = ReplayBuffer(3, push_fields(patch=2))
+    same.load(arrays, counters)  # same capacity: verbatim, the ring continues where it was
+    assert same.pos == buf.pos and same.added == 5
+    assert np.array_equal(same.data["reward"], buf.data["reward"])
+    bigger = ReplayBuffer(5, push_fields(patch=2))
+    bigger.load(arrays, counters)  # larger capacity: every saved row kept, oldest first
+    assert list(bigger.data["reward"][:3]) == [2, 3, 4] and len(bigger) == 3 and bigger.pos == 3
+    with pytest.raises(ValueError, match="more than the capacity"):
+        ReplayBuffer(2, push_fields(patch=2)).load(arrays, counters)
+    with pytest.raises(ValueError, match="'patch'"):
+        ReplayBuffer(3, push_fields(patch=4)).load(arrays, counters)
 
 
 def _synthetic(n=24, seed=0):
@@ -109,7 +133,7 @@ def test_d4_transform_keeps_pixel_on_the_block():
     data = _synthetic(4)
     for k in range(4):
         for flip in (False, True):
-            hm, pix, yaw = d4_transform(data["heightmap"], data["pixel"], data["yaw"], k, flip)
+            hm, pix, _yaw = d4_transform(data["heightmap"], data["pixel"], data["yaw"], k, flip)
             assert np.all(hm[np.arange(4), pix[:, 0], pix[:, 1]] == 0.06)
 
 
@@ -150,11 +174,11 @@ def test_tiny_physics_run_of_collect_and_grasp_rl(tmp_path):
     tr = GraspTrainer(cfg, GraspNets(), tmp_path / "run")
     m = tr.train(progress=False)
     assert m["grasps"] == 3 and len(tr.buffer) == 3
-    assert (tmp_path / "run" / "checkpoint.safetensors").is_file()
+    assert (tmp_path / "run" / "checkpoint-000000003" / "MANIFEST.json").is_file()
     # resume continues from the saved counters
     tr2 = GraspTrainer(GraspRLConfig(**{**cfg.__dict__, "grasps": 4}), GraspNets(), tmp_path / "run")
     tr2.load_checkpoint()
-    assert tr2.step == 3 and len(tr2.buffer) == 3
+    assert tr2.step == 3 and len(tr2.buffer) == 3 and tr2.resumes == 1
     for k, v in tr.nets.state_dict().items():
         assert torch.equal(v, tr2.nets.state_dict()[k])
     assert tr2.train(progress=False)["grasps"] == 4

@@ -22,9 +22,10 @@ from pushgrasp.agents.vpg import (
     rotation_yaw,
 )
 from pushgrasp.baselines.vpg_train import (
-    Replay,
     VPGTrainConfig,
+    replay_memory,
     run_vpg_training,
+    sample_opposite,
     scene_changed,
     vpg_reward,
 )
@@ -213,18 +214,18 @@ def test_push_change_reward_fires_on_moved_block_not_on_unchanged_scene(lone_blo
 
 
 def test_replay_samples_opposite_outcome_and_prefers_surprise():
-    r = Replay(50, 100)
+    r = replay_memory(50, 100)
     for i in range(20):
         r.add(heightmap=np.zeros((100, 100)), primitive=GRASP, rotation=0, pixel=[0, 0],
               reward=float(i % 2), label=float(i % 2), surprise=i / 20)
     r.add(heightmap=np.zeros((100, 100)), primitive=PUSH, rotation=0, pixel=[0, 0],
           reward=0.5, label=0.5, surprise=1.0)
     rng = np.random.default_rng(0)
-    picks = [r.sample(GRASP, 1.0, rng) for _ in range(400)]
+    picks = [sample_opposite(r, GRASP, 1.0, rng) for _ in range(400)]
     assert all(r.data["reward"][j] == 1.0 and r.data["primitive"][j] == GRASP for j in picks)
     counts = np.bincount(picks, minlength=20)
     assert counts[19] > counts[1]  # highest surprise drawn more often than the lowest
-    assert r.sample(PUSH, 0.0, rng) is None
+    assert sample_opposite(r, PUSH, 0.0, rng) is None
 
 
 def test_training_writes_weights_card_and_resumes(tmp_path):
@@ -234,12 +235,14 @@ def test_training_writes_weights_card_and_resumes(tmp_path):
     assert out.is_file() and card["steps"] == 4 and card["wall_s"] > 0
     saved = json.loads(out.with_suffix(".json").read_text())
     assert saved["vpg_train_config"]["gamma"] == 0.5 and saved["command"] == "test"
-    assert (tmp_path / "run" / "checkpoint.pt").is_file()
-    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=True)
-    assert int(state["step"]) == 4
+    state = json.loads((tmp_path / "run" / "checkpoint-000000004" / "state.json").read_text())
+    assert state["step"] == 4 and state["trainer"] == "vpg"
     cfg2 = VPGTrainConfig(variant="vpg", steps=6, num_objects=2, checkpoint_every=0)
     card2 = run_vpg_training(cfg2, out, tmp_path / "run", resume=True, progress=False)
-    assert card2["steps"] == 6 and card2["wall_s"] >= card["wall_s"]
+    assert card2["steps"] == 6 and card2["wall_s"] >= card["wall_s"] and card2["resumes"] == 1
+    with pytest.raises(ValueError, match="is a 'vpg' run"):
+        run_vpg_training(VPGTrainConfig(variant="vpg-grasp-only", steps=8, num_objects=2),
+                         out, tmp_path / "run", resume=True, progress=False)
     policy = vpg.build("vpg", weights=out)
     policy.reset(0)
     a = policy.act({"heightmap": np.zeros((100, 100), np.float32)}, {})

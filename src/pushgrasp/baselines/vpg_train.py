@@ -42,10 +42,11 @@ Decisions (documented and tested where testable):
   30); seeds from ``seed_start`` = 300 000 up (training range, disjoint from the oracle
   collection's 0–200 000 and from the test seeds ≥ 1 000 000). An episode ends by the env's
   rules (cleared, 10 failed grasps in a row, action cap), then the next seed is loaded.
-* **Resume**: a checkpoint holds the weights (safetensors), the optimizer, step counters and RNG
-  states (``torch.save`` of plain tensors/strings, read with ``weights_only=True``) and the
-  replay memory (``.npz``, read with ``allow_pickle=False``). The interrupted episode is not
-  restored: training resumes on a fresh scene with the next seed.
+* **Resume**: checkpoints (train/checkpoint.py) commit the weights, the optimizer, counters,
+  RNG states and the replay memory as one unit (safetensors + JSON, no pickle). They are written
+  at the end of the first episode that ends after every ``checkpoint_every`` actions, so a
+  resume continues exactly as an uninterrupted run, and when the budget is spent (possibly
+  mid-episode: a resume with a larger budget starts the next scene there).
 """
 
 from __future__ import annotations
@@ -73,6 +74,8 @@ from pushgrasp.agents.vpg import (
     scene_changed,
 )
 from pushgrasp.config import TEST_SEED_START, ConfigError, SimConfig
+from pushgrasp.train.checkpoint import CheckpointDir, load_optimizer, restore_rng, rng_state
+from pushgrasp.train.replay import ReplayBuffer, vpg_fields
 
 VARIANTS = ("vpg", "vpg-grasp-only")
 
@@ -106,6 +109,7 @@ class VPGTrainConfig:
     replay_per_step: int = 1
     replay_power: float = 2.0
     checkpoint_every: int = 250
+    """Actions between checkpoints (written at the next episode end); 0: only at the end."""
     threads: int = 1
     seed: int = 0
     width: int = 24
@@ -126,6 +130,8 @@ class VPGTrainConfig:
             raise ConfigError(f"optimizer must be 'adam' or 'sgd', got {self.optimizer!r}")
         if self.lr <= 0:
             raise ConfigError(f"lr must be positive, got {self.lr}")
+        if self.checkpoint_every < 0:
+            raise ConfigError(f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
         return self
 
     @property
@@ -140,58 +146,18 @@ def vpg_reward(primitive: int, grasp_success: bool, changed: bool, push_reward: 
     return push_reward if changed else 0.0
 
 
-class Replay:
-    """Transitions with the stored target and surprise, for VPG's prioritized replay."""
+def replay_memory(capacity: int, size: int) -> ReplayBuffer:
+    """VPG's memory: every transition with its stored target (label) and surprise |Q − y|."""
+    return ReplayBuffer(capacity, vpg_fields(size))
 
-    def __init__(self, capacity: int, size: int):
-        self.data = {
-            "heightmap": np.zeros((capacity, size, size), dtype=np.float16),
-            "primitive": np.zeros(capacity, dtype=np.int64),
-            "rotation": np.zeros(capacity, dtype=np.int64),
-            "pixel": np.zeros((capacity, 2), dtype=np.int64),
-            "reward": np.zeros(capacity, dtype=np.float32),
-            "label": np.zeros(capacity, dtype=np.float32),
-            "surprise": np.zeros(capacity, dtype=np.float32),
-        }
-        self.capacity, self.n, self.next = capacity, 0, 0
 
-    def __len__(self) -> int:
-        return self.n
-
-    def add(self, **row) -> int:
-        i = self.next
-        for k, v in row.items():
-            self.data[k][i] = v
-        self.next = (i + 1) % self.capacity
-        self.n = min(self.n + 1, self.capacity)
-        return i
-
-    def sample(self, primitive: int, reward: float, rng: np.random.Generator,
-               power: float = 2.0) -> int | None:
-        """Index of a transition with this primitive and reward value, high surprise favoured
-        (VPG: rank ascending by surprise, pick rank ⌊power-law(2)·(n − 1)⌉); None if none."""
-        d = self.data
-        idx = np.flatnonzero((d["primitive"][:self.n] == primitive)
-                             & np.isclose(d["reward"][:self.n], reward))
-        if len(idx) == 0:
-            return None
-        order = idx[np.argsort(d["surprise"][idx], kind="stable")]
-        rank = int(np.round(rng.power(power) * (len(order) - 1)))
-        return int(order[rank])
-
-    def state(self) -> dict:
-        return {**self.data, "meta": np.array([self.capacity, self.n, self.next])}
-
-    def load(self, z: dict) -> None:
-        """Restore a saved memory; a larger budget on --resume keeps every saved transition."""
-        cap, n, nxt = (int(x) for x in z["meta"])
-        if n > self.capacity:
-            raise ValueError(f"replay holds {n} transitions, more than the capacity "
-                             f"{self.capacity} of this run (--steps lower than before?)")
-        order = np.arange(n) if n < cap else (np.arange(cap) + nxt) % cap  # oldest first
-        for k in self.data:
-            self.data[k][:n] = z[k][order]
-        self.n, self.next = n, n % self.capacity
+def sample_opposite(replay: ReplayBuffer, primitive: int, reward: float,
+                    rng: np.random.Generator, power: float = 2.0) -> int | None:
+    """Index of a transition with this primitive and reward value, high surprise favoured
+    (VPG: rank ascending by surprise, pick rank ⌊power-law(2)·(n − 1)⌉); None if none."""
+    d, n = replay.data, len(replay)
+    mask = (d["primitive"][:n] == primitive) & np.isclose(d["reward"][:n], reward)
+    return replay.ranked(mask, "surprise", rng, power)
 
 
 class VPGTrainer:
@@ -214,13 +180,18 @@ class VPGTrainer:
         else:
             self.opt = torch.optim.Adam(self.nets.parameters(), lr=cfg.lr,
                                         weight_decay=cfg.weight_decay)
-        self.replay = Replay(cfg.steps, self.sim.heightmap_size)
+        self.replay = replay_memory(cfg.steps, self.sim.heightmap_size)
         self.rng = np.random.default_rng(cfg.seed)
         self.step = 0
         self.episode = 0
         self.stats = {"grasps": 0, "successes": 0, "pushes": 0, "pushes_changed": 0,
                       "episodes": 0, "episodes_cleared": 0}
+        self.recent: deque = deque(maxlen=100)
+        """Outcomes of the last 100 grasps of the whole run (kept across --resume)."""
+        self.recent_push: deque = deque(maxlen=100)
         self.wall_before = 0.0
+        self.resumes = 0
+        self.checkpoints = CheckpointDir(self.run_dir)
         self.writer = SummaryWriter(str(self.run_dir))
         with open(self.run_dir / "config.json", "w") as f:
             json.dump({"vpg_train": dataclasses.asdict(cfg)}, f, indent=1)
@@ -235,41 +206,35 @@ class VPGTrainer:
 
     # ------------------------------------------------------------------ checkpoints
     def save_checkpoint(self, wall: float | None = None) -> None:
-        """wall: training seconds so far, this run and earlier ones (kept across --resume)."""
-        from pushgrasp.weights import save_weights
-
-        save_weights(self.nets, self.run_dir / "checkpoint.safetensors")
-        state = {"optimizer": self.opt.state_dict(), "step": torch.tensor(self.step),
-                 "episode": torch.tensor(self.episode),
-                 "stats": {k: torch.tensor(v) for k, v in self.stats.items()},
-                 "wall_s": torch.tensor(self.wall_before if wall is None else wall,
-                                        dtype=torch.float64),
-                 "np_rng": json.dumps(self.rng.bit_generator.state),
-                 "torch_rng": torch.get_rng_state()}
-        torch.save(state, self.run_dir / "checkpoint.pt.tmp")
-        (self.run_dir / "checkpoint.pt.tmp").replace(self.run_dir / "checkpoint.pt")
-        np.savez(self.run_dir / "replay.tmp.npz", **self.replay.state())
-        (self.run_dir / "replay.tmp.npz").replace(self.run_dir / "replay.npz")
+        """Commit weights, optimizer, RNG, counters and replay as one checkpoint; wall: training
+        seconds so far, this run and earlier ones (kept across --resume)."""
+        arrays, counters = self.replay.state()
+        state = {"trainer": "vpg", "variant": self.cfg.variant, "optimizer": self.opt.state_dict(),
+                 "step": self.step, "episode": self.episode, "stats": dict(self.stats),
+                 "recent": [bool(x) for x in self.recent],
+                 "recent_push": [bool(x) for x in self.recent_push], "replay": counters,
+                 "wall_s": self.wall_before if wall is None else wall,
+                 "resumes": self.resumes, "rng": rng_state(self.rng)}
+        self.checkpoints.commit(self.step, self.nets, state, arrays)
 
     def load_checkpoint(self) -> None:
-        from pushgrasp.weights import load_weights
-
-        w = self.run_dir / "checkpoint.safetensors"
-        if not w.is_file():
-            raise ValueError(f"--resume: no checkpoint in {str(self.run_dir)!r}")
-        load_weights(self.nets, w)
+        """Continue from the run folder's newest complete checkpoint (one-line ValueError if
+        there is none, it does not fit, or it is another variant's)."""
+        ck = self.checkpoints.load(self.nets, replay=True)
+        if ck["variant"] != self.cfg.variant:
+            raise ValueError(f"--resume: checkpoint {ck.path.name} is a {ck['variant']!r} run, "
+                             f"not {self.cfg.variant!r}")
+        load_optimizer(self.opt, ck["optimizer"], "optimizer")
+        self.step, self.episode = int(ck["step"]), int(ck["episode"])
+        self.stats = {k: int(ck[f"stats.{k}"]) for k in self.stats}
+        self.recent = deque((bool(x) for x in ck["recent"]), maxlen=100)
+        self.recent_push = deque((bool(x) for x in ck["recent_push"]), maxlen=100)
+        self.wall_before, self.resumes = float(ck["wall_s"]), int(ck["resumes"]) + 1
         try:
-            s = torch.load(self.run_dir / "checkpoint.pt", weights_only=True)
-        except Exception as err:
-            raise ValueError(f"--resume: checkpoint.pt unreadable: {err}") from None
-        self.opt.load_state_dict(s["optimizer"])
-        self.step, self.episode = int(s["step"]), int(s["episode"])
-        self.stats = {k: int(v) for k, v in s["stats"].items()}
-        self.wall_before = float(s["wall_s"])
-        self.rng.bit_generator.state = json.loads(s["np_rng"])
-        torch.set_rng_state(s["torch_rng"])
-        with np.load(self.run_dir / "replay.npz", allow_pickle=False) as z:
-            self.replay.load({k: z[k] for k in z.files})
+            self.replay.load(ck.replay, ck["replay"])
+        except ValueError as err:
+            raise ValueError(f"--resume: checkpoint {ck.path.name}: {err}") from None
+        restore_rng(self.rng, ck["rng"])
 
     # ------------------------------------------------------------------ decisions
     @torch.no_grad()
@@ -320,7 +285,7 @@ class VPGTrainer:
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         t0 = time.perf_counter()
-        recent, recent_push = deque(maxlen=100), deque(maxlen=100)
+        recent, recent_push = self.recent, self.recent_push
         failed: list[tuple[int, int]] = []
         bar = tqdm(total=cfg.steps, initial=self.step, desc=f"train {cfg.variant}", unit="act",
                    disable=not progress)
@@ -332,7 +297,7 @@ class VPGTrainer:
         while self.step < cfg.steps:
             masks = candidate_masks(hm, failed)
             eps = self.epsilon(self.step)
-            prim, k, pixel, explored = self.choose(q, masks, eps)
+            prim, k, pixel, _explored = self.choose(q, masks, eps)
             q_pred = float(q[prim][k, pixel[0], pixel[1]])
             obs2, _, term, trunc, info = self.env.step(action_of(prim, k, pixel,
                                                                  self.nets.num_rotations))
@@ -355,7 +320,7 @@ class VPGTrainer:
                                 surprise=abs(q_pred - label))
             for _ in range(cfg.replay_per_step):
                 opposite = (0.0 if reward > 0 else (1.0 if prim == GRASP else cfg.push_reward))
-                j = self.replay.sample(prim, opposite, self.rng, cfg.replay_power)
+                j = sample_opposite(self.replay, prim, opposite, self.rng, cfg.replay_power)
                 if j is None or j == i:
                     continue
                 d = self.replay.data
@@ -395,6 +360,9 @@ class VPGTrainer:
                 w.add_scalar("charts/episode_cleared", float(info["is_success"]), self.step)
                 w.add_scalar("charts/episode_actions", info["actions"], self.step)
                 failed = []
+                every, last = cfg.checkpoint_every, self.checkpoints.last_step or 0
+                if every and self.step < cfg.steps and self.step // every > last // every:
+                    self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
                 obs, info = self._new_episode()
                 hm = obs["heightmap"]
                 q = self.q_maps(hm)
@@ -403,14 +371,14 @@ class VPGTrainer:
             bar.update()
             bar.set_postfix(gs=f"{np.mean(recent) if recent else 0:.2f}",
                             push=s["pushes"], ep=self.episode, eps=f"{eps:.2f}")
-            if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
-                self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
         bar.close()
         wall = self.wall_before + time.perf_counter() - t0
-        self.save_checkpoint(wall=wall)
+        if self.checkpoints.last_step != self.step:
+            self.save_checkpoint(wall=wall)
         self.writer.close()
         s = self.stats
         return {"steps": self.step, "episodes": self.episode, "wall_s": wall,
+                "resumes": self.resumes,
                 "train_grasps": s["grasps"], "train_pushes": s["pushes"],
                 "train_grasp_success": s["successes"] / max(s["grasps"], 1),
                 "train_grasp_success_last100": float(np.mean(recent)) if recent else None,
@@ -453,7 +421,7 @@ def run_vpg_training(cfg: VPGTrainConfig, out, run_dir, resume: bool = False, co
                 f"[{cfg.seed_start}, {cfg.seed_start + trainer.episode}] with "
                 f"{cfg.num_objects} blocks",
         "seed_range": [cfg.seed_start, cfg.seed_start + trainer.episode],
-        "steps": metrics["steps"], "wall_s": metrics["wall_s"],
+        "steps": metrics["steps"], "wall_s": metrics["wall_s"], "resumes": metrics["resumes"],
         "budget": f"{metrics['steps']} actions (VPG's budget: 2500)",
         "metrics": {"training": metrics}, "command": command, "run_dir": str(run_dir),
         "torch_threads": cfg.threads,

@@ -60,6 +60,10 @@ def cmd_train(args) -> int:
     cfg = GraspRLConfig(grasps=args.grasps, seed=args.seed, threads=args.threads,
                         bc_weight=args.bc_weight, scene_family=args.family,
                         explore_clearance=args.explore_clearance)
+    if args.checkpoint_every is not None:
+        cfg = dataclasses.replace(cfg, checkpoint_every=args.checkpoint_every)
+    if args.objects is not None:
+        cfg = dataclasses.replace(cfg, num_objects=args.objects)
     init = args.init or str(shipped("pretrained"))
     card = run_grasp_rl(init, args.out, cfg, args.run_dir, args.data, resume=args.resume,
                         command=_command_line(), progress=not args.quiet)
@@ -79,6 +83,10 @@ def cmd_train_push(args) -> int:
         cfg = dataclasses.replace(cfg, pushes=args.pushes)
     if args.max_episodes is not None:
         cfg = dataclasses.replace(cfg, max_episodes=args.max_episodes)
+    if args.checkpoint_every is not None:
+        cfg = dataclasses.replace(cfg, checkpoint_every=args.checkpoint_every)
+    if args.objects is not None:
+        cfg = dataclasses.replace(cfg, objects=args.objects)
     out = args.out if args.out != "runs/grasp/grasp.safetensors" else "runs/push/push.safetensors"
     run_dir = args.run_dir if args.run_dir != "runs/grasp" else "runs/push"
     grasp = args.grasp_weights or str(shipped("grasp"))
@@ -247,7 +255,13 @@ def add_commands(subparsers) -> None:
     s.add_argument("--threads", type=int, default=g.threads)
     s.add_argument("--out", default="runs/grasp/grasp.safetensors")
     s.add_argument("--run-dir", default="runs/grasp")
-    s.add_argument("--resume", action="store_true", help="continue from the run-dir checkpoint")
+    s.add_argument("--resume", action="store_true",
+                   help="continue from the newest complete checkpoint in the run dir")
+    s.add_argument("--checkpoint-every", type=int, default=None,
+                   help="grasps (push stage: pushes) between checkpoints, written at the next "
+                        "episode end; 0: only at the end (default 500; push stage 50)")
+    s.add_argument("--objects", type=int, default=None,
+                   help="blocks per training scene (default 25)")
     s.add_argument("--quiet", action="store_true")
     s.add_argument("--pushes", type=int, default=None,
                    help="push stage: push transitions to learn from (default 400)")

@@ -9,9 +9,13 @@ with the dual-branch policy in exploration mode and updates after every grasp:
   ``epsilon_end``), plus the pretraining cross-entropy on oracle data with weight ``bc_weight``.
 
 Outputs under ``runs/<name>/``: config.json (every hyperparameter), TensorBoard events
-(charts/, losses/), ``checkpoint.safetensors`` (online + target nets) and ``checkpoint.pt``
-(optimizers, RNG, counters; plain tensors/dicts, read with ``weights_only=True``) and
-``replay.npz``; ``--resume`` continues from them.
+(charts/, losses/) and checkpoints (train/checkpoint.py: online + target nets, optimizers, RNG
+states, counters and the replay buffer, committed as one unit). A checkpoint is written at the
+end of the first episode that finishes after every ``checkpoint_every`` grasps, and at the end
+of the budget. ``--resume`` continues from the newest complete one; from an end-of-episode
+checkpoint the run goes on exactly as if it had never stopped (same weights bit for bit). The
+final checkpoint may fall mid-episode: a resume with a larger budget starts the next training
+scene there, with the interrupted scene's seed.
 """
 
 from __future__ import annotations
@@ -30,7 +34,9 @@ from torch import nn
 from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError, SimConfig
 from pushgrasp.models import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT, angle_reward, position_reward
-from pushgrasp.train.td3 import TD3, ReplayBuffer, TD3Config, position_update
+from pushgrasp.train.checkpoint import CheckpointDir, restore_rng, rng_state
+from pushgrasp.train.replay import ReplayBuffer, grasp_fields
+from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config, position_update
 
 
 @dataclass
@@ -62,12 +68,15 @@ class GraspRLConfig:
     bc_weight: float = 0.5
     """Weight of the pretraining loss on oracle data (position CE); 0 to disable."""
     checkpoint_every: int = 500
+    """Grasps between checkpoints (written at the next episode end); 0: only at the end."""
     threads: int = 1
     td3: TD3Config = field(default_factory=TD3Config)
 
     def validate(self):
         if self.grasps < 0 or self.batch_size <= 0:
             raise ConfigError("train grasp: grasps must be ≥ 0 and batch_size positive")
+        if self.checkpoint_every < 0:
+            raise ConfigError(f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
         if not 0 <= self.seed_start < TEST_SEED_START - 100_000:
             raise ConfigError(f"seed_start must be a training seed below {TEST_SEED_START - 100_000}")
         return self
@@ -92,13 +101,20 @@ class GraspTrainer:
                                             explore_clearance=cfg.explore_clearance)
         self.td3 = TD3(nets.actor, nets.critic, cfg.td3)
         self.pos_opt = torch.optim.Adam(nets.position.parameters(), lr=cfg.position_lr)
-        self.buffer = ReplayBuffer(cfg.replay_capacity, self.sim.heightmap_size, PATCH_SIZE)
+        self.buffer = ReplayBuffer(cfg.replay_capacity,
+                                   grasp_fields(self.sim.heightmap_size, PATCH_SIZE))
         self.rng = np.random.default_rng(cfg.seed)
         torch.manual_seed(cfg.seed)
         self.data = data
         self.step = 0
         self.episode = 0
         self.stats = {"successes": 0, "episodes_cleared": 0, "episodes": 0}
+        self.recent: deque = deque(maxlen=100)
+        """Outcomes of the last 100 grasps of the whole run (kept across --resume)."""
+        self.wall_before = 0.0
+        """Training seconds of the earlier parts of a resumed run."""
+        self.resumes = 0
+        self.checkpoints = CheckpointDir(self.run_dir)
         self.writer = SummaryWriter(str(self.run_dir))
         with open(self.run_dir / "config.json", "w") as f:
             json.dump({"grasp_rl": dataclasses.asdict(cfg)}, f, indent=1)
@@ -107,25 +123,35 @@ class GraspTrainer:
     def _modules(self) -> nn.ModuleDict:
         return self.td3.modules(self.nets)
 
-    def save_checkpoint(self) -> None:
-        from pushgrasp.train import checkpoint
-
-        state = {**self.td3.optimizer_state(), "pos_opt": self.pos_opt.state_dict(),
-                 "step": torch.tensor(self.step), "episode": torch.tensor(self.episode),
-                 "stats": {k: torch.tensor(v) for k, v in self.stats.items()},
-                 **checkpoint.rng_state(self.rng)}
-        checkpoint.save_checkpoint(self.run_dir, self._modules(), state, self.buffer.state())
+    def save_checkpoint(self, wall: float | None = None) -> None:
+        """Commit nets, optimizers, RNG, counters and replay as one checkpoint; wall: training
+        seconds of the whole run so far."""
+        arrays, counters = self.buffer.state()
+        state = {"trainer": "grasp", **self.td3.optimizer_state(),
+                 "pos_opt": self.pos_opt.state_dict(), "step": self.step,
+                 "episode": self.episode, "stats": dict(self.stats),
+                 "recent": [bool(x) for x in self.recent], "replay": counters,
+                 "wall_s": self.wall_before if wall is None else wall,
+                 "resumes": self.resumes, "rng": rng_state(self.rng)}
+        self.checkpoints.commit(self.step, self._modules(), state, arrays)
 
     def load_checkpoint(self) -> None:
-        from pushgrasp.train import checkpoint
+        """Continue from the run folder's newest complete checkpoint (one-line ValueError if
+        there is none or it does not fit)."""
+        from pushgrasp.train.checkpoint import load_optimizer
 
-        s, replay = checkpoint.load_checkpoint(self.run_dir, self._modules(), replay=True)
-        self.td3.load_optimizer_state(s)
-        self.pos_opt.load_state_dict(s["pos_opt"])
-        self.step, self.episode = int(s["step"]), int(s["episode"])
-        self.stats = {k: int(v) for k, v in s["stats"].items()}
-        checkpoint.restore_rng(self.rng, s)
-        self.buffer.load(replay)
+        ck = self.checkpoints.load(self._modules(), replay=True)
+        self.td3.load_optimizer_state(ck)
+        load_optimizer(self.pos_opt, ck["pos_opt"], "pos_opt")
+        self.step, self.episode = int(ck["step"]), int(ck["episode"])
+        self.stats = {k: int(ck[f"stats.{k}"]) for k in self.stats}
+        self.recent = deque((bool(x) for x in ck["recent"]), maxlen=100)
+        self.wall_before, self.resumes = float(ck["wall_s"]), int(ck["resumes"]) + 1
+        try:
+            self.buffer.load(ck.replay, ck["replay"])
+        except ValueError as err:
+            raise ValueError(f"--resume: checkpoint {ck.path.name}: {err}") from None
+        restore_rng(self.rng, ck["rng"])
 
     # ------------------------------------------------------------------ updates
     def _bc_batch(self, n: int):
@@ -154,7 +180,7 @@ class GraspTrainer:
         if self.data is not None and cfg.bc_weight > 0:
             bc_pos, bc_ang = self._bc_batch(cfg.position_batch)
         idx = self.buffer.sample(cfg.batch_size, self.rng)
-        out.update(self.td3.update(self.buffer.angle_batch(idx), bc=bc_ang))
+        out.update(self.td3.update(angle_batch(self.buffer, idx), bc=bc_ang))
         j = idx[:cfg.position_batch]
         d = self.buffer.data
         hm = normalize_heights(d["heightmap"][j].astype(np.float32))[:, None]
@@ -172,7 +198,7 @@ class GraspTrainer:
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         t0 = time.perf_counter()
-        recent = deque(maxlen=100)
+        recent = self.recent
         bar = tqdm(total=cfg.grasps, initial=self.step, desc="train grasp", unit="grasp",
                    disable=not progress)
         obs = info = None
@@ -193,7 +219,7 @@ class GraspTrainer:
             action = self.policy.act(obs, info, explore=True)
             d = self.policy._full
             if pending is not None:
-                self.buffer.set_next(pending, d["patch"], 0.0)
+                self.buffer.set(pending, next_patch=d["patch"], done=0.0)
             obs, _, term, trunc, info = self.env.step(action)
             ok = bool(info["grasp_success"])
             r_pos = position_reward(ok, hm, d["pixel"], blocks["xy"], self.sim)
@@ -224,17 +250,29 @@ class GraspTrainer:
                         w.add_scalar(f"losses/{k}", v, self.step)
             bar.update()
             bar.set_postfix(success=f"{np.mean(recent):.2f}", ep=self.episode)
-            if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
-                self.save_checkpoint()
+            every, last = cfg.checkpoint_every, self.checkpoints.last_step or 0
+            if done and every and self.step // every > last // every:
+                self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
         bar.close()
-        self.save_checkpoint()
+        wall = self.wall_before + time.perf_counter() - t0
+        if self.checkpoints.last_step != self.step:
+            self.save_checkpoint(wall=wall)
         self.writer.close()
-        wall = time.perf_counter() - t0
         return {"grasps": self.step, "episodes": self.episode, "wall_s": wall,
+                "resumes": self.resumes,
                 "train_grasp_success": self.stats["successes"] / max(self.step, 1),
                 "train_grasp_success_last100": float(np.mean(recent)) if recent else None,
                 "train_episodes_finished": self.stats["episodes"],
                 "train_episodes_cleared": self.stats["episodes_cleared"]}
+
+
+def angle_batch(buffer: ReplayBuffer, idx) -> AngleBatch:
+    """The TD3 batch of grasp rows idx (patches normalized, (B, 1, P, P))."""
+    d = buffer.data
+    return AngleBatch(normalize_heights(d["patch"][idx])[:, None],
+                      torch.as_tensor(d["code"][idx]), torch.as_tensor(d["r_ang"][idx]),
+                      normalize_heights(d["next_patch"][idx])[:, None],
+                      torch.as_tensor(d["done"][idx]))
 
 
 def run_grasp_rl(init: str, out: str, cfg: GraspRLConfig, run_dir: str, data_path: str | None,
@@ -260,6 +298,7 @@ def run_grasp_rl(init: str, out: str, cfg: GraspRLConfig, run_dir: str, data_pat
             SimConfig(), num_objects=cfg.num_objects, scene_family=cfg.scene_family)),
         "seed_range": [cfg.seed_start, cfg.seed_start + trainer.episode],
         "data": data_path, "steps": metrics["grasps"], "wall_s": metrics["wall_s"],
+        "resumes": metrics["resumes"],
         "metrics": {"training": metrics}, "command": command, "run_dir": run_dir,
     }
     save_weights(nets, out, card=card)

@@ -192,30 +192,33 @@ def evaluate_split(nets: GraspNets, data: dict, idx: np.ndarray, cfg: PretrainCo
 
 def split_by_seed(seeds: np.ndarray, val_fraction: float):
     uniq = np.unique(seeds)
-    n_val = int(round(len(uniq) * val_fraction))
+    n_val = round(len(uniq) * val_fraction)
     val_seeds = uniq[len(uniq) - n_val:] if n_val else uniq[:0]
     val = np.isin(seeds, val_seeds)
     return np.flatnonzero(~val), np.flatnonzero(val)
 
 
-def _save_checkpoint(folder: Path, nets, opt, sched, rng, epoch: int, step: int,
-                     history: list) -> None:
-    """End-of-epoch checkpoint (train/checkpoint.py)."""
-    from pushgrasp.train import checkpoint
+def _save_checkpoint(ckpt, nets, opt, sched, rng, epoch: int, step: int, history: list,
+                     wall_s: float, resumes: int) -> None:
+    """End-of-epoch checkpoint (train/checkpoint.py), one unit."""
+    from pushgrasp.train.checkpoint import rng_state
 
-    checkpoint.save_checkpoint(folder, nets, {
-        "opt": opt.state_dict(), "sched": sched.state_dict(), "epoch": torch.tensor(epoch),
-        "step": torch.tensor(step), "history": json.dumps(history), **checkpoint.rng_state(rng)})
+    ckpt.commit(epoch, nets, {"trainer": "pretrain", "opt": opt.state_dict(),
+                              "sched": sched.state_dict(), "epoch": epoch, "step": step,
+                              "history": history, "wall_s": wall_s, "resumes": resumes,
+                              "rng": rng_state(rng)})
 
 
-def _load_checkpoint(folder: Path, nets, opt, sched, rng) -> tuple[int, int, list]:
-    from pushgrasp.train import checkpoint
+def _load_checkpoint(ckpt, nets, opt, sched, rng) -> tuple[int, int, list, float, int]:
+    """(epoch, step, history, wall_s, resumes) of the newest complete checkpoint."""
+    from pushgrasp.train.checkpoint import load_optimizer, restore_rng
 
-    s, _ = checkpoint.load_checkpoint(folder, nets)
-    opt.load_state_dict(s["opt"])
-    sched.load_state_dict(s["sched"])
-    checkpoint.restore_rng(rng, s)
-    return int(s["epoch"]), int(s["step"]), json.loads(s["history"])
+    ck = ckpt.load(nets)
+    load_optimizer(opt, ck["opt"], "opt")
+    load_optimizer(sched, ck["sched"], "sched")
+    restore_rng(rng, ck["rng"])
+    return (int(ck["epoch"]), int(ck["step"]), list(ck["history"]), float(ck["wall_s"]),
+            int(ck["resumes"]) + 1)
 
 
 def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, writer=None,
@@ -242,12 +245,16 @@ def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, wri
     total = steps_per_epoch * cfg.epochs
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=max(total, 1),
                                                 pct_start=0.15)
+    from pushgrasp.train.checkpoint import CheckpointDir
+
     t0 = time.perf_counter()
     history = []
-    step = first_epoch = 0
-    folder = Path(checkpoint_dir) if checkpoint_dir else None
-    if folder is not None and resume:
-        first_epoch, step, history = _load_checkpoint(folder, nets, opt, sched, rng)
+    step = first_epoch = resumes = 0
+    wall_before = 0.0
+    ckpt = CheckpointDir(checkpoint_dir) if checkpoint_dir else None
+    if ckpt is not None and resume:
+        first_epoch, step, history, wall_before, resumes = _load_checkpoint(ckpt, nets, opt,
+                                                                            sched, rng)
     bar = tqdm(total=total, initial=step, desc="pretrain", unit="batch", disable=not progress)
     for epoch in range(first_epoch, cfg.epochs):
         perm = rng.permutation(train_idx)
@@ -275,7 +282,7 @@ def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, wri
                 writer.add_scalar("losses/position_ce", ce.item(), step)
                 writer.add_scalar("losses/actor_mse", a_loss.item(), step)
                 writer.add_scalar("losses/critic_mse", c_loss.item(), step)
-        entry = {"epoch": epoch + 1, "wall_s": time.perf_counter() - t0}
+        entry = {"epoch": epoch + 1, "wall_s": wall_before + time.perf_counter() - t0}
         if len(val_idx):
             entry["val"] = evaluate_split(nets, data, val_idx, cfg)
             if writer is not None:
@@ -283,12 +290,14 @@ def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, wri
                     writer.add_scalar(f"val/{k}", v, step)
             log(f"epoch {epoch + 1}: " + json.dumps({k: round(v, 4) for k, v in entry["val"].items()}))
         history.append(entry)
-        if folder is not None:
+        if ckpt is not None:
             nets.eval()
-            _save_checkpoint(folder, nets, opt, sched, rng, epoch + 1, step, history)
+            _save_checkpoint(ckpt, nets, opt, sched, rng, epoch + 1, step, history,
+                             wall_before + time.perf_counter() - t0, resumes)
             nets.train()
     bar.close()
-    metrics = {"steps": step, "wall_s": time.perf_counter() - t0, "history": history,
+    metrics = {"steps": step, "wall_s": wall_before + time.perf_counter() - t0,
+               "resumes": resumes, "history": history,
                "train_examples": len(train_idx), "val_examples": len(val_idx)}
     if len(val_idx):
         metrics["val"] = history[-1]["val"] if history else evaluate_split(nets, data, val_idx, cfg)
@@ -322,7 +331,7 @@ def run_pretrain(data_path: str, out: str, cfg: PretrainConfig, run_dir: str | N
         "pretrain_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(SimConfig()),
         "data": {"path": data_path, **{k: data["meta"].get(k) for k in
                  ("seed_range", "episodes", "examples", "oracle_grasp_success")}},
-        "steps": metrics["steps"], "wall_s": metrics["wall_s"],
+        "steps": metrics["steps"], "wall_s": metrics["wall_s"], "resumes": metrics["resumes"],
         "metrics": {"heldout": metrics.get("val"), "train_examples": metrics["train_examples"],
                     "val_examples": metrics["val_examples"]},
         "command": command,

@@ -14,6 +14,12 @@ Each push is a one-step decision, so TD3 runs with γ = 0 (critic target = R_pus
 twin critics, target smoothing, delayed actor updates and Polyak targets (train/td3.py). The
 grasp agent is frozen unless ``train_grasp`` is set (then its angle branch keeps learning from
 R_ang on the grasps the system executes).
+
+Checkpoints (train/checkpoint.py: push nets with their targets, optimizers, RNG states, counters,
+history and the replay buffer as one unit) are written at the end of the first episode that
+ends after every ``checkpoint_every`` pushes, and when training stops; ``--resume`` from an
+end-of-episode checkpoint continues exactly as an uninterrupted run. The push networks are
+initialised from ``seed``, so one seed gives one set of weights.
 """
 
 from __future__ import annotations
@@ -31,6 +37,8 @@ from torch import nn
 
 from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError
 from pushgrasp.rewards import push_reward
+from pushgrasp.train.checkpoint import CheckpointDir, restore_rng, rng_state
+from pushgrasp.train.replay import ReplayBuffer, push_fields
 from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config
 
 
@@ -63,7 +71,7 @@ class PushRLConfig:
     train_grasp: bool = False
     """Keep training the grasp agent's angle branch (co-training) instead of freezing it."""
     checkpoint_every: int = 50
-    """Pushes between checkpoints."""
+    """Pushes between checkpoints (written at the next episode end); 0: only at the end."""
     threads: int = 1
     td3: TD3Config = field(default_factory=lambda: TD3Config(actor_lr=3e-4, critic_lr=1e-3,
                                                             bc_weight=0.0, policy_noise=0.2,
@@ -76,6 +84,8 @@ class PushRLConfig:
             raise ConfigError("train push: horizon and batch_size must be positive, pushes ≥ 0")
         if not 0 <= self.seed_start < TEST_SEED_START - 100_000:
             raise ConfigError(f"seed_start must be a training seed below {TEST_SEED_START - 100_000}")
+        if self.checkpoint_every < 0:
+            raise ConfigError(f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
         return self
 
 
@@ -108,40 +118,14 @@ class PushCredit:
         return done
 
 
-class PushBuffer:
-    """Bounded ring buffer of (patch, push code, R_push)."""
+def push_batch(buffer: ReplayBuffer, idx) -> AngleBatch:
+    """The TD3 batch of push rows idx: one-step decisions (next state unused, done = 1)."""
+    from pushgrasp.models import normalize_heights
 
-    def __init__(self, capacity: int, patch: int = PATCH_SIZE):
-        self.capacity = capacity
-        self.patch = np.zeros((capacity, patch, patch), np.float32)
-        self.code = np.zeros((capacity, 2), np.float32)
-        self.reward = np.zeros(capacity, np.float32)
-        self.n = 0  # total ever added
-
-    def __len__(self) -> int:
-        return min(self.n, self.capacity)
-
-    def add(self, patch, code, reward: float) -> None:
-        i = self.n % self.capacity
-        self.patch[i], self.code[i], self.reward[i] = patch, code, reward
-        self.n += 1
-
-    def batch(self, idx) -> AngleBatch:
-        from pushgrasp.models import normalize_heights
-
-        p = normalize_heights(self.patch[idx])[:, None]
-        return AngleBatch(p, torch.as_tensor(self.code[idx]), torch.as_tensor(self.reward[idx]),
-                          p, torch.ones(len(idx)))
-
-    def state(self) -> dict:
-        return {"patch": self.patch, "code": self.code, "reward": self.reward,
-                "n": np.array(self.n)}
-
-    def load(self, s: dict) -> None:
-        if s["patch"].shape != self.patch.shape:
-            raise ValueError(f"push replay has shape {s['patch'].shape}, expected {self.patch.shape}")
-        self.patch[:], self.code[:], self.reward[:] = s["patch"], s["code"], s["reward"]
-        self.n = int(s["n"])
+    d = buffer.data
+    p = normalize_heights(d["patch"][idx])[:, None]
+    return AngleBatch(p, torch.as_tensor(d["code"][idx]), torch.as_tensor(d["reward"][idx]),
+                      p, torch.ones(len(idx)))
 
 
 class PushTrainer:
@@ -162,13 +146,18 @@ class PushTrainer:
         self.system = FullSystemPolicy(grasp_policy, push_nets, cfg.threshold, cfg.push_noise,
                                        cfg.max_consecutive_pushes)
         self.td3 = TD3(push_nets.actor, push_nets.critic, cfg.td3)
-        self.buffer = PushBuffer(cfg.replay_capacity)
+        self.buffer = ReplayBuffer(cfg.replay_capacity, push_fields(PATCH_SIZE))
         self.rng = np.random.default_rng(cfg.seed)
         torch.manual_seed(cfg.seed)
         self.episode = 0
         self.pushes = 0
         self.history: list[dict] = []
         """One row per finished episode: grasp success, pushes, mean R_push so far."""
+        self.wall_before = 0.0
+        """Training seconds of the earlier parts of a resumed run."""
+        self.resumes = 0
+        self.checkpoints = CheckpointDir(self.run_dir)
+        self._saved: tuple[int, int] | None = None  # (episode, pushes) of the last commit
         self.writer = SummaryWriter(str(self.run_dir))
         with open(self.run_dir / "config.json", "w") as f:
             json.dump({"push_rl": dataclasses.asdict(cfg)}, f, indent=1)
@@ -177,23 +166,30 @@ class PushTrainer:
     def _modules(self) -> nn.ModuleDict:
         return self.td3.modules(self.nets)
 
-    def save_checkpoint(self) -> None:
-        from pushgrasp.train import checkpoint
-
-        state = {**self.td3.optimizer_state(), "episode": torch.tensor(self.episode),
-                 "pushes": torch.tensor(self.pushes), "history": json.dumps(self.history),
-                 **checkpoint.rng_state(self.rng)}
-        checkpoint.save_checkpoint(self.run_dir, self._modules(), state, self.buffer.state())
+    def save_checkpoint(self, wall: float | None = None) -> None:
+        """Commit nets, optimizers, RNG, counters, history and replay as one checkpoint."""
+        arrays, counters = self.buffer.state()
+        state = {"trainer": "push", **self.td3.optimizer_state(), "episode": self.episode,
+                 "pushes": self.pushes, "history": self.history, "replay": counters,
+                 "wall_s": self.wall_before if wall is None else wall,
+                 "resumes": self.resumes, "rng": rng_state(self.rng)}
+        self.checkpoints.commit(self.pushes, self._modules(), state, arrays)
+        self._saved = (self.episode, self.pushes)
 
     def load_checkpoint(self) -> None:
-        from pushgrasp.train import checkpoint
-
-        s, replay = checkpoint.load_checkpoint(self.run_dir, self._modules(), replay=True)
-        self.td3.load_optimizer_state(s)
-        self.episode, self.pushes = int(s["episode"]), int(s["pushes"])
-        self.history = json.loads(s["history"])
-        checkpoint.restore_rng(self.rng, s)
-        self.buffer.load(replay)
+        """Continue from the run folder's newest complete checkpoint (one-line ValueError if
+        there is none or it does not fit)."""
+        ck = self.checkpoints.load(self._modules(), replay=True)
+        self.td3.load_optimizer_state(ck)
+        self.episode, self.pushes = int(ck["episode"]), int(ck["pushes"])
+        self.history = list(ck["history"])
+        self.wall_before, self.resumes = float(ck["wall_s"]), int(ck["resumes"]) + 1
+        try:
+            self.buffer.load(ck.replay, ck["replay"])
+        except ValueError as err:
+            raise ValueError(f"--resume: checkpoint {ck.path.name}: {err}") from None
+        restore_rng(self.rng, ck["rng"])
+        self._saved = (self.episode, self.pushes)
 
     # ------------------------------------------------------------------ training
     def _learn(self) -> dict:
@@ -203,7 +199,7 @@ class PushTrainer:
         self.nets.train()
         for _ in range(self.cfg.updates_per_push):
             idx = self.rng.integers(len(self.buffer), size=self.cfg.batch_size)
-            out = self.td3.update(self.buffer.batch(idx))
+            out = self.td3.update(push_batch(self.buffer, idx))
         self.nets.eval()
         return out
 
@@ -236,13 +232,11 @@ class PushTrainer:
                 closed += credit.end(cleared=bool(info["is_success"]))
             for key, r in closed:
                 patch, code = patches.pop(key)
-                self.buffer.add(patch, code, r)
+                self.buffer.add(patch=patch, code=code, reward=r)
                 rewards.append(r)
                 losses = self._learn()
                 for k, v in losses.items():
                     self.writer.add_scalar(f"losses/{k}", v, self.pushes)
-                if cfg.checkpoint_every and self.buffer.n % cfg.checkpoint_every == 0:
-                    self.save_checkpoint()
         self.episode += 1
         gs = info["successes"] / info["grasps"] if info["grasps"] else 0.0
         row = {"episode": self.episode, "seed": seed, "grasp_success": gs,
@@ -269,18 +263,23 @@ class PushTrainer:
         recent = deque(maxlen=20)
         bar = tqdm(total=cfg.pushes, initial=min(self.pushes, cfg.pushes), desc="train push",
                    unit="push", disable=not progress)
+        every = cfg.checkpoint_every
         while self.pushes < cfg.pushes and self.episode < cfg.max_episodes:
             before = self.pushes
             row = self.play_episode()
             recent.append(row["grasp_success"])
             bar.update(min(self.pushes, cfg.pushes) - min(before, cfg.pushes))
             bar.set_postfix(ep=self.episode, grasp_success=f"{np.mean(recent):.2f}")
+            if every and self.pushes // every > (self.checkpoints.last_step or 0) // every:
+                self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
         bar.close()
-        self.save_checkpoint()
+        wall = self.wall_before + time.perf_counter() - t0
+        if self._saved != (self.episode, self.pushes):
+            self.save_checkpoint(wall=wall)
         self.writer.close()
         rewards = [r["mean_push_reward"] for r in self.history if r["mean_push_reward"] is not None]
-        return {"pushes": self.pushes, "episodes": self.episode,
-                "wall_s": time.perf_counter() - t0,
+        return {"pushes": self.pushes, "episodes": self.episode, "wall_s": wall,
+                "resumes": self.resumes,
                 "train_grasp_success": float(np.mean([r["grasp_success"] for r in self.history]))
                 if self.history else None,
                 "train_mean_push_reward": float(np.mean(rewards)) if rewards else None}
@@ -299,6 +298,7 @@ def run_push_rl(grasp_weights: str, out: str, cfg: PushRLConfig, run_dir: str,
     grasp = DualBranchGraspPolicy(weights=grasp_weights)
     if not cfg.train_grasp:
         grasp.nets.requires_grad_(False)
+    torch.manual_seed(cfg.seed)  # the push nets' initial weights come from the seed
     nets = PushNets()
     trainer = PushTrainer(cfg, grasp, nets, run_dir)
     if resume:
@@ -316,7 +316,7 @@ def run_push_rl(grasp_weights: str, out: str, cfg: PushRLConfig, run_dir: str,
         "push_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(dataclasses.replace(
             SimConfig(), num_objects=cfg.objects, scene_family=cfg.scene_family)),
         "seed_range": [cfg.seed_start, cfg.seed_start + trainer.episode],
-        "steps": metrics["pushes"], "wall_s": metrics["wall_s"],
+        "steps": metrics["pushes"], "wall_s": metrics["wall_s"], "resumes": metrics["resumes"],
         "metrics": {"training": metrics}, "command": command, "run_dir": run_dir,
     }
     save_weights(nets, out, card=card)

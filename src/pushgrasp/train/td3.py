@@ -14,7 +14,6 @@ import copy
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numpy as np
 import torch
 from torch.nn import functional as F
 
@@ -93,12 +92,16 @@ class TD3:
     def optimizer_state(self) -> dict:
         """Optimizer states and update count (the targets live in `modules`)."""
         return {"actor_opt": self.actor_opt.state_dict(),
-                "critic_opt": self.critic_opt.state_dict(), "updates": torch.tensor(self.updates)}
+                "critic_opt": self.critic_opt.state_dict(), "updates": self.updates}
 
-    def load_optimizer_state(self, s: dict) -> None:
-        self.actor_opt.load_state_dict(s["actor_opt"])
-        self.critic_opt.load_state_dict(s["critic_opt"])
-        self.updates = int(s["updates"])
+    def load_optimizer_state(self, ck) -> None:
+        """Restore from a loaded checkpoint (train/checkpoint.Checkpoint): missing keys and
+        states that do not fit are one-line ValueErrors."""
+        from pushgrasp.train.checkpoint import load_optimizer
+
+        load_optimizer(self.actor_opt, ck["actor_opt"], "actor_opt")
+        load_optimizer(self.critic_opt, ck["critic_opt"], "critic_opt")
+        self.updates = int(ck["updates"])
 
 
 @torch.no_grad()
@@ -129,67 +132,3 @@ def position_update(net, opt, hm: torch.Tensor, pixel: torch.Tensor, r_pos: torc
     loss.backward()
     opt.step()
     return out
-
-
-class ReplayBuffer:
-    """Fixed-capacity ring buffer of grasp transitions (oldest overwritten).
-
-    Heightmaps are stored as float16 metres (0.1 mm resolution at these heights) to halve memory.
-    """
-
-    FIELDS = ("heightmap", "pixel", "r_pos", "patch", "code", "r_ang", "next_patch", "done")
-
-    def __init__(self, capacity: int, size: int = 100, patch: int = 24):
-        if capacity <= 0:
-            raise ValueError(f"replay capacity must be positive, got {capacity}")
-        self.capacity = capacity
-        self.data = {
-            "heightmap": np.zeros((capacity, size, size), np.float16),
-            "pixel": np.zeros((capacity, 2), np.int64),
-            "r_pos": np.zeros(capacity, np.float32),
-            "patch": np.zeros((capacity, patch, patch), np.float32),
-            "code": np.zeros((capacity, 2), np.float32),
-            "r_ang": np.zeros(capacity, np.float32),
-            "next_patch": np.zeros((capacity, patch, patch), np.float32),
-            "done": np.zeros(capacity, np.float32),
-        }
-        self.pos = 0
-        self.full = False
-
-    def __len__(self) -> int:
-        return self.capacity if self.full else self.pos
-
-    def add(self, **t) -> int:
-        i = self.pos
-        for k in self.FIELDS:
-            self.data[k][i] = t[k]
-        self.pos = (self.pos + 1) % self.capacity
-        self.full = self.full or self.pos == 0
-        return i
-
-    def set_next(self, i: int, next_patch, done: float) -> None:
-        self.data["next_patch"][i] = next_patch
-        self.data["done"][i] = done
-
-    def sample(self, batch: int, rng: np.random.Generator) -> np.ndarray:
-        return rng.integers(len(self), size=batch)
-
-    def angle_batch(self, idx) -> AngleBatch:
-        from pushgrasp.models import normalize_heights
-
-        d = self.data
-        return AngleBatch(normalize_heights(d["patch"][idx])[:, None],
-                          torch.as_tensor(d["code"][idx]), torch.as_tensor(d["r_ang"][idx]),
-                          normalize_heights(d["next_patch"][idx])[:, None],
-                          torch.as_tensor(d["done"][idx]))
-
-    def state(self) -> dict:
-        return {**self.data, "pos": np.array(self.pos), "full": np.array(self.full)}
-
-    def load(self, s: dict) -> None:
-        for k in self.FIELDS:
-            if s[k].shape != self.data[k].shape:
-                raise ValueError(f"replay buffer field {k!r} has shape {s[k].shape}, "
-                                 f"expected {self.data[k].shape}")
-            self.data[k][:] = s[k]
-        self.pos, self.full = int(s["pos"]), bool(s["full"])
