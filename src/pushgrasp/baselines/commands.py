@@ -27,7 +27,10 @@ def cmd_train_vpg(args) -> int:
                          scene_family=args.family,
                          seed_start=args.seed_start, optimizer=args.optimizer, lr=args.lr,
                          seed=args.seed,
-                         threads=args.threads, checkpoint_every=args.checkpoint_every).validate()
+                         threads=args.threads, checkpoint_every=args.checkpoint_every)
+    from pushgrasp import overrides
+
+    cfg = overrides.apply(cfg, args.set).validate()
     run_dir = args.run_dir or f"runs/{args.variant}"
     out = args.out or f"{run_dir}/{args.variant}.safetensors"
     card = run_vpg_training(cfg, out, run_dir, resume=args.resume, command=_command_line(),
@@ -102,6 +105,9 @@ def add_commands(subparsers) -> None:
     s.add_argument("--ship", action="store_true",
                    help="also copy weights + card into the package's shipped weights")
     s.add_argument("--quiet", action="store_true")
+    from pushgrasp.train.commands import set_option
+
+    set_option(s, d)
     s.set_defaults(func=cmd_train_vpg)
 
     s = subparsers.add_parser("table", help="Table 1: every policy on the same test scenes, "

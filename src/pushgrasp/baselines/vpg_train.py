@@ -89,6 +89,8 @@ class VPGTrainConfig:
     num_objects: int = 10
     scene_family: str = "mixture"
     """Scene family of the training scenes (config.SCENE_FAMILIES)."""
+    camera: str = "exact"
+    """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
     seed_start: int = 300_000
     gamma: float = 0.5
     optimizer: str = "adam"
@@ -113,6 +115,11 @@ class VPGTrainConfig:
     threads: int = 1
     seed: int = 0
     width: int = 24
+
+    def sim(self) -> SimConfig:
+        """The training scenes' SimConfig (also recorded in the model card)."""
+        return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
+                         camera=self.camera).validate()
 
     def validate(self) -> VPGTrainConfig:
         if self.variant not in VARIANTS:
@@ -171,8 +178,7 @@ class VPGTrainer:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         torch.manual_seed(cfg.seed)
         self.nets = nets or VPGNets(width=cfg.width)
-        self.env = ClutterEnv(sim=dataclasses.replace(SimConfig(), num_objects=cfg.num_objects,
-                                                      scene_family=cfg.scene_family))
+        self.env = ClutterEnv(sim=cfg.sim())
         self.sim = self.env.sim_cfg
         if cfg.optimizer == "sgd":
             self.opt = torch.optim.SGD(self.nets.parameters(), lr=cfg.lr, momentum=cfg.momentum,
@@ -415,8 +421,7 @@ def run_vpg_training(cfg: VPGTrainConfig, out, run_dir, resume: bool = False, co
         ] + (["grasp-only: never pushes"] if cfg.grasp_only else []),
         "parameters": int(sum(p.numel() for p in nets.parameters())),
         "vpg_train_config": dataclasses.asdict(cfg),
-        "sim_config": dataclasses.asdict(SimConfig(num_objects=cfg.num_objects,
-                                                   scene_family=cfg.scene_family)),
+        "sim_config": dataclasses.asdict(cfg.sim()),
         "data": f"online self-supervised interaction, training seeds "
                 f"[{cfg.seed_start}, {cfg.seed_start + trainer.episode}] with "
                 f"{cfg.num_objects} blocks",

@@ -48,10 +48,12 @@ class CollectConfig:
     """Labelling policy: "oracle-free" (free sides, ours) or "oracle" (the paper's)."""
     scene_family: str = "mixture"
     """Scene family of the collection scenes (config.SCENE_FAMILIES)."""
+    camera: str = "exact"
+    """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
 
     def sim(self) -> SimConfig:
-        return dataclasses.replace(SimConfig(), num_objects=self.num_objects,
-                                   scene_family=self.scene_family).validate()
+        return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
+                         camera=self.camera).validate()
 
     def validate(self) -> CollectConfig:
         if self.episodes <= 0:

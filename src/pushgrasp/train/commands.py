@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+from pushgrasp import overrides
+
 DEFAULT_DATA = "data/oracle.npz"
 
 
@@ -30,6 +32,7 @@ def cmd_collect(args) -> int:
 
     cfg = CollectConfig(episodes=args.episodes, workers=args.workers, seed_start=args.seed_start,
                         oracle=args.oracle, scene_family=args.family)
+    cfg = overrides.apply(cfg, args.set)
     meta = collect(cfg, args.out, progress=not args.quiet, resume=args.resume)
     print(f"wrote {args.out}: {meta['examples']} successful oracle grasps from "
           f"{meta['episodes']} episodes (oracle grasp success {meta['oracle_grasp_success']:.3f}, "
@@ -42,6 +45,7 @@ def cmd_pretrain(args) -> int:
 
     cfg = PretrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          seed=args.seed, threads=args.threads)
+    cfg = overrides.apply(cfg, args.set)
     card = run_pretrain(args.data, args.out, cfg, run_dir=args.run_dir, command=_command_line(),
                         progress=not args.quiet, resume=args.resume)
     print(f"wrote {args.out} ({card['wall_s']:.0f} s); held-out: "
@@ -53,10 +57,6 @@ def cmd_train(args) -> int:
     from pushgrasp.train.grasp_rl import GraspRLConfig, run_grasp_rl
     from pushgrasp.weights import shipped
 
-    if args.stage == "push":
-        return cmd_train_push(args)
-    if args.stage != "grasp":
-        raise ValueError(f"unknown training stage {args.stage!r}; available: grasp, push")
     cfg = GraspRLConfig(grasps=args.grasps, seed=args.seed, threads=args.threads,
                         bc_weight=args.bc_weight, scene_family=args.family,
                         explore_clearance=args.explore_clearance)
@@ -64,6 +64,7 @@ def cmd_train(args) -> int:
         cfg = dataclasses.replace(cfg, checkpoint_every=args.checkpoint_every)
     if args.objects is not None:
         cfg = dataclasses.replace(cfg, num_objects=args.objects)
+    cfg = overrides.apply(cfg, args.set)
     init = args.init or str(shipped("pretrained"))
     card = run_grasp_rl(init, args.out, cfg, args.run_dir, args.data, resume=args.resume,
                         command=_command_line(), progress=not args.quiet)
@@ -87,8 +88,8 @@ def cmd_train_push(args) -> int:
         cfg = dataclasses.replace(cfg, checkpoint_every=args.checkpoint_every)
     if args.objects is not None:
         cfg = dataclasses.replace(cfg, objects=args.objects)
-    out = args.out if args.out != "runs/grasp/grasp.safetensors" else "runs/push/push.safetensors"
-    run_dir = args.run_dir if args.run_dir != "runs/grasp" else "runs/push"
+    cfg = overrides.apply(cfg, args.set)
+    out, run_dir = args.out, args.run_dir
     grasp = args.grasp_weights or str(shipped("grasp"))
     card = run_push_rl(grasp, out, cfg, run_dir, resume=args.resume, command=_command_line(),
                        progress=not args.quiet)
@@ -99,7 +100,8 @@ def cmd_train_push(args) -> int:
     return 0
 
 
-def _train_vpg_variants(steps: int, family: str, out_dir: str, command: str) -> dict:
+def _train_vpg_variants(steps: int, family: str, out_dir: str, command: str,
+                        camera: str = "exact") -> dict:
     """Both VPG baselines, one after the other, on one core (run beside our stages)."""
     import os
 
@@ -109,7 +111,7 @@ def _train_vpg_variants(steps: int, family: str, out_dir: str, command: str) -> 
     times = {}
     for variant in ("vpg", "vpg-grasp-only"):
         t = time.perf_counter()
-        cfg = VPGTrainConfig(variant=variant, steps=steps, scene_family=family)
+        cfg = VPGTrainConfig(variant=variant, steps=steps, scene_family=family, camera=camera)
         run_vpg_training(cfg, str(Path(out_dir) / f"{variant}.safetensors"),
                          str(Path(out_dir) / "logs" / variant), command=command, progress=False)
         times[f"train_{variant}_s"] = time.perf_counter() - t
@@ -120,12 +122,13 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
                  grasps: int, eval_episodes: int = 0, progress: bool = True,
                  pushes: int = 0, family: str = "mixture", oracle: str = "oracle-free",
                  vpg_steps: int = 0, push_episodes: int | None = None,
-                 explore_clearance: bool = True) -> dict:
+                 explore_clearance: bool = True, camera: str = "exact") -> dict:
     """collect → pretrain → train grasp (→ train push when pushes > 0) from scratch; writes the
     weights + cards into out_dir, each stage's logs and checkpoints under out_dir/logs/, and a
     timing summary pipeline.json. With vpg_steps > 0 both VPG baselines are trained for that
     many actions each in a second process, beside our stages after the collection (the two
-    cores are then shared: one for them, one for ours)."""
+    cores are then shared: one for them, one for ours). camera is what every stage's agent sees
+    (SimConfig.camera; VPG's included)."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
@@ -140,12 +143,12 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     times = {}
     t0 = time.perf_counter()
     meta = collect(CollectConfig(episodes=episodes, workers=workers, oracle=oracle,
-                                 scene_family=family), data, progress=progress)
+                                 scene_family=family, camera=camera), data, progress=progress)
     times["collect_s"] = time.perf_counter() - t0
     vpg_pool = vpg_job = None
     if vpg_steps > 0:
         vpg_pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
-        vpg_job = vpg_pool.submit(_train_vpg_variants, vpg_steps, family, str(out), cmd)
+        vpg_job = vpg_pool.submit(_train_vpg_variants, vpg_steps, family, str(out), cmd, camera)
     t = time.perf_counter()
     pre = str(out / "pretrained.safetensors")
     run_pretrain(data, pre, PretrainConfig(epochs=epochs), run_dir=str(out / "logs" / "pretrain"),
@@ -153,7 +156,7 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     times["pretrain_s"] = time.perf_counter() - t
     t = time.perf_counter()
     gr = str(out / "grasp.safetensors")
-    run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps, scene_family=family,
+    run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps, scene_family=family, camera=camera,
                                         explore_clearance=explore_clearance),
                  str(out / "logs" / "grasp"), data, command=cmd, progress=progress)
     times["train_grasp_s"] = time.perf_counter() - t
@@ -161,7 +164,7 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
         from pushgrasp.train.push_rl import PushRLConfig, run_push_rl
 
         t = time.perf_counter()
-        push_cfg = PushRLConfig(pushes=pushes, scene_family=family)
+        push_cfg = PushRLConfig(pushes=pushes, scene_family=family, camera=camera)
         if push_episodes:
             push_cfg = dataclasses.replace(push_cfg, max_episodes=push_episodes)
         run_push_rl(gr, str(out / "push.safetensors"), push_cfg,
@@ -196,7 +199,7 @@ def cmd_pipeline(args) -> int:
                      args.grasps, args.eval_episodes, progress=not args.quiet,
                      pushes=args.pushes, family=args.family, oracle=args.oracle,
                      vpg_steps=args.vpg_steps, push_episodes=args.push_episodes,
-                     explore_clearance=args.explore_clearance)
+                     explore_clearance=args.explore_clearance, camera=args.camera)
     print(json.dumps(s, indent=1))
     return 0
 
@@ -206,6 +209,28 @@ def family_option(parser, default: str) -> None:
 
     parser.add_argument("--family", choices=SCENE_FAMILIES, default=default,
                         help="scene family of the training scenes (default %(default)s)")
+
+
+def set_option(parser, config) -> None:
+    """--set KEY=VALUE for every field of the stage's config (overrides.py)."""
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help=overrides.help_text(config))
+
+
+def _common_train_options(s, seed, threads, out, run_dir, unit, every, objects) -> None:
+    s.add_argument("--seed", type=int, default=seed, help="seed of the networks and the noise")
+    s.add_argument("--threads", type=int, default=threads, help="torch threads")
+    s.add_argument("--out", default=out, help="weights file to write (with its model card)")
+    s.add_argument("--run-dir", default=run_dir,
+                   help="TensorBoard logs and checkpoints of this run")
+    s.add_argument("--resume", action="store_true",
+                   help="continue from the newest complete checkpoint in the run dir")
+    s.add_argument("--checkpoint-every", type=int, default=None,
+                   help=f"{unit} between checkpoints, written at the next episode end; 0: only "
+                        f"at the end (default {every})")
+    s.add_argument("--objects", type=int, default=None,
+                   help=f"blocks per training scene (default {objects})")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def add_commands(subparsers) -> None:
@@ -227,6 +252,7 @@ def add_commands(subparsers) -> None:
     s.add_argument("--resume", action="store_true",
                    help="keep the episodes an interrupted run already saved")
     s.add_argument("--quiet", action="store_true")
+    set_option(s, c)
     s.set_defaults(func=cmd_collect)
 
     s = subparsers.add_parser("pretrain", help="supervised pretraining of the grasp networks "
@@ -242,41 +268,48 @@ def add_commands(subparsers) -> None:
     s.add_argument("--resume", action="store_true", help="continue from the run-dir checkpoint "
                                                          "(written after every epoch)")
     s.add_argument("--quiet", action="store_true")
+    set_option(s, p)
     s.set_defaults(func=cmd_pretrain)
 
-    s = subparsers.add_parser("train", help="reinforcement learning stage (grasp)")
-    s.add_argument("stage", choices=["grasp", "push"], help="which agent to train")
+    from pushgrasp.train.push_rl import PushRLConfig
+
+    u = PushRLConfig()
+    t = subparsers.add_parser("train", help="a reinforcement learning stage: grasp or push")
+    stages = t.add_subparsers(dest="stage", required=True, metavar="{grasp,push}")
+    s = stages.add_parser("grasp", help="TD3 refinement of the grasp agent (GraspRLConfig)",
+                          formatter_class=t.formatter_class)
     s.add_argument("--init", default=None, help="GraspNets weights to start from "
                                                 "(default: the shipped pretrained weights)")
     s.add_argument("--data", default=DEFAULT_DATA, help="oracle dataset for the BC term")
-    s.add_argument("--grasps", type=int, default=g.grasps)
-    s.add_argument("--bc-weight", type=float, default=g.bc_weight)
-    s.add_argument("--seed", type=int, default=g.seed)
-    s.add_argument("--threads", type=int, default=g.threads)
-    s.add_argument("--out", default="runs/grasp/grasp.safetensors")
-    s.add_argument("--run-dir", default="runs/grasp")
-    s.add_argument("--resume", action="store_true",
-                   help="continue from the newest complete checkpoint in the run dir")
-    s.add_argument("--checkpoint-every", type=int, default=None,
-                   help="grasps (push stage: pushes) between checkpoints, written at the next "
-                        "episode end; 0: only at the end (default 500; push stage 50)")
-    s.add_argument("--objects", type=int, default=None,
-                   help="blocks per training scene (default 25)")
-    s.add_argument("--quiet", action="store_true")
-    s.add_argument("--pushes", type=int, default=None,
-                   help="push stage: push transitions to learn from (default 400)")
-    s.add_argument("--threshold", type=float, default=0.7, help="push stage: gate τ")
-    s.add_argument("--grasp-weights", default=None, help="push stage: the frozen grasp agent "
-                                                         "(default: the shipped grasp weights)")
-    s.add_argument("--train-grasp", action="store_true",
-                   help="push stage: keep training the grasp agent (co-training)")
-    s.add_argument("--max-episodes", type=int, default=None,
-                   help="push stage: stop after this many episodes (default 600)")
+    s.add_argument("--grasps", type=int, default=g.grasps, help="grasp attempts to train on")
+    s.add_argument("--bc-weight", type=float, default=g.bc_weight,
+                   help="weight of the oracle-data term of the position branch")
     s.add_argument("--explore-clearance", action=argparse.BooleanOptionalAction,
                    default=g.explore_clearance,
-                   help="grasp stage: greedy exploration grasps pass the finger-clearance check")
+                   help="greedy exploration grasps pass the finger-clearance check")
     family_option(s, g.scene_family)
+    _common_train_options(s, g.seed, g.threads, "runs/grasp/grasp.safetensors", "runs/grasp",
+                          "grasps", g.checkpoint_every, g.num_objects)
+    set_option(s, g)
     s.set_defaults(func=cmd_train)
+
+    s = stages.add_parser("push", help="TD3 training of the push agent against the frozen "
+                                       "grasp agent (PushRLConfig)",
+                          formatter_class=t.formatter_class)
+    s.add_argument("--grasp-weights", default=None, help="the frozen grasp agent "
+                                                         "(default: the shipped grasp weights)")
+    s.add_argument("--pushes", type=int, default=None,
+                   help=f"push transitions to learn from (default {u.pushes})")
+    s.add_argument("--threshold", type=float, default=u.threshold, help="the gate's τ")
+    s.add_argument("--train-grasp", action="store_true",
+                   help="unfreeze the grasp agent's angle branch (co-training)")
+    s.add_argument("--max-episodes", type=int, default=None,
+                   help=f"stop after this many episodes (default {u.max_episodes})")
+    family_option(s, u.scene_family)
+    _common_train_options(s, u.seed, u.threads, "runs/push/push.safetensors", "runs/push",
+                          "pushes", u.checkpoint_every, u.objects)
+    set_option(s, u)
+    s.set_defaults(func=cmd_train_push)
 
     s = subparsers.add_parser("pipeline", help="collect → pretrain → train grasp from scratch, "
                                                "timed; writes weights and model cards")
@@ -301,6 +334,11 @@ def add_commands(subparsers) -> None:
                    help="grasp RL explores through the finger-clearance check")
     s.add_argument("--vpg-steps", type=int, default=0,
                    help="also train both VPG baselines for this many actions each, beside ours")
+    from pushgrasp.config import CAMERAS
+
+    s.add_argument("--camera", choices=CAMERAS, default="exact",
+                   help="what every stage's agent sees: the exact top-down map, the simulated "
+                        "depth camera projected into it, or that with noise")
     s.set_defaults(func=cmd_pipeline)
 
 

@@ -49,6 +49,8 @@ class GraspRLConfig:
     num_objects: int = 25
     scene_family: str = "mixture"
     """Scene family of the training scenes (config.SCENE_FAMILIES)."""
+    camera: str = "exact"
+    """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
     warmup: int = 64
     """Grasps collected before updates start."""
     batch_size: int = 32
@@ -72,6 +74,11 @@ class GraspRLConfig:
     threads: int = 1
     td3: TD3Config = field(default_factory=TD3Config)
 
+    def sim(self) -> SimConfig:
+        """The training scenes' SimConfig (also recorded in the model card)."""
+        return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
+                         camera=self.camera).validate()
+
     def validate(self):
         if self.grasps < 0 or self.batch_size <= 0:
             raise ConfigError("train grasp: grasps must be ≥ 0 and batch_size positive")
@@ -93,8 +100,7 @@ class GraspTrainer:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.nets = nets
-        self.sim = dataclasses.replace(SimConfig(), num_objects=cfg.num_objects,
-                                       scene_family=cfg.scene_family).validate()
+        self.sim = cfg.sim()
         self.env = ClutterEnv(sim=self.sim)
         self.policy = DualBranchGraspPolicy(nets=nets, epsilon=cfg.epsilon_start,
                                             angle_noise=cfg.angle_noise,
@@ -294,8 +300,7 @@ def run_grasp_rl(init: str, out: str, cfg: GraspRLConfig, run_dir: str, data_pat
                  "branch with R_ang, per-pixel value regression on R_pos for the position branch",
         "parameters": int(sum(p.numel() for p in nets.parameters())),
         "init": init, "init_card": load_card(init) or None,
-        "grasp_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(dataclasses.replace(
-            SimConfig(), num_objects=cfg.num_objects, scene_family=cfg.scene_family)),
+        "grasp_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(cfg.sim()),
         "seed_range": [cfg.seed_start, cfg.seed_start + trainer.episode],
         "data": data_path, "steps": metrics["grasps"], "wall_s": metrics["wall_s"],
         "resumes": metrics["resumes"],

@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError
+from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError, SimConfig
 from pushgrasp.rewards import push_reward
 from pushgrasp.train.checkpoint import CheckpointDir, restore_rng, rng_state
 from pushgrasp.train.replay import ReplayBuffer, push_fields
@@ -61,6 +61,8 @@ class PushRLConfig:
     """Blocks per training scene."""
     scene_family: str = "mixture"
     """Scene family of the training scenes (config.SCENE_FAMILIES)."""
+    camera: str = "exact"
+    """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
 
     warmup: int = 16
     batch_size: int = 32
@@ -76,6 +78,11 @@ class PushRLConfig:
     td3: TD3Config = field(default_factory=lambda: TD3Config(actor_lr=3e-4, critic_lr=1e-3,
                                                             bc_weight=0.0, policy_noise=0.2,
                                                             noise_clip=0.5))
+
+    def sim(self) -> SimConfig:
+        """The training scenes' SimConfig (also recorded in the model card)."""
+        return SimConfig(num_objects=self.objects, scene_family=self.scene_family,
+                         camera=self.camera).validate()
 
     def validate(self):
         if not 0.0 <= self.threshold <= 1.0:
@@ -139,10 +146,8 @@ class PushTrainer:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.nets = push_nets
-        from pushgrasp.config import SimConfig
 
-        self.env = ClutterEnv(sim=dataclasses.replace(SimConfig(), num_objects=cfg.objects,
-                                                      scene_family=cfg.scene_family))
+        self.env = ClutterEnv(sim=cfg.sim())
         self.system = FullSystemPolicy(grasp_policy, push_nets, cfg.threshold, cfg.push_noise,
                                        cfg.max_consecutive_pushes)
         self.td3 = TD3(push_nets.actor, push_nets.critic, cfg.td3)
@@ -291,7 +296,6 @@ def run_push_rl(grasp_weights: str, out: str, cfg: PushRLConfig, run_dir: str,
     and the grasp agent it was trained with beside it (grasp_for_push.safetensors)."""
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
     from pushgrasp.agents.push import PushNets
-    from pushgrasp.config import SimConfig
     from pushgrasp.viz import plot_push_curve
     from pushgrasp.weights import load_card, save_weights
 
@@ -313,8 +317,7 @@ def run_push_rl(grasp_weights: str, out: str, cfg: PushRLConfig, run_dir: str,
                  "R_push over the next 3 grasps",
         "parameters": int(sum(p.numel() for p in nets.parameters())),
         "grasp_weights": grasp_weights, "grasp_card": load_card(grasp_weights) or None,
-        "push_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(dataclasses.replace(
-            SimConfig(), num_objects=cfg.objects, scene_family=cfg.scene_family)),
+        "push_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(cfg.sim()),
         "seed_range": [cfg.seed_start, cfg.seed_start + trainer.episode],
         "steps": metrics["pushes"], "wall_s": metrics["wall_s"], "resumes": metrics["resumes"],
         "metrics": {"training": metrics}, "command": command, "run_dir": run_dir,
