@@ -135,7 +135,7 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     from pushgrasp.train.collect import CollectConfig, collect
     from pushgrasp.train.grasp_rl import GraspRLConfig, run_grasp_rl
     from pushgrasp.train.pretrain import PretrainConfig, run_pretrain
-    from pushgrasp.weights import load_card, save_card
+    from pushgrasp.weights import record_test_metrics, save_card
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -185,11 +185,9 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
             s = ev.summarize(recs, name)
             s.pop("per_episode")
             summary[f"eval_{name}"] = s
-            card = load_card(path)
-            card.setdefault("metrics", {})["test"] = {
-                **s, "command": f"pushgrasp evaluate --policy {name} --weights {path} "
-                                f"--episodes {eval_episodes}"}
-            save_card(card, Path(path).with_suffix(".json"))
+            record_test_metrics(Path(path).with_suffix(".json"), f"evaluate: {name}", s,
+                                f"pushgrasp evaluate --policy {name} --weights {path} "
+                                f"--episodes {eval_episodes}")
     save_card(summary, out / "pipeline.json")
     return summary
 
