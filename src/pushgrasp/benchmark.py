@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 
+import mujoco
 import numpy as np
 
 from pushgrasp.agents import OraclePolicy
@@ -25,7 +26,7 @@ def measure(num_objects: int, repeats: int = 10) -> dict:
     env = ClutterEnv(sim=SimConfig(num_objects=num_objects))
     oracle = OraclePolicy()
     rng = np.random.default_rng(0)
-    resets, maps, grasps, pushes = [], [], [], []
+    resets, maps, grasps, pushes, solver, collision = [], [], [], [], [], []
     for k in range(repeats):
         seed = TRAIN_SEED_START + 500_000 + k
         t = time.perf_counter()
@@ -37,9 +38,14 @@ def measure(num_objects: int, repeats: int = 10) -> dict:
             env.camera.heightmap(pos, rot, half)
         maps.append((time.perf_counter() - t) / 20)
         action = oracle.act(obs, info)
+        timers = env.scene.data.timer
+        for stage in timers:  # MuJoCo's own per-stage timers, for where the grasp's time goes
+            stage.duration, stage.number = 0.0, 0
         t = time.perf_counter()
         obs, _, _, _, info = env.step(action)
         grasps.append(time.perf_counter() - t)
+        solver.append(timers[mujoco.mjtTimer.mjTIMER_CONSTRAINT].duration)
+        collision.append(timers[mujoco.mjtTimer.mjTIMER_POS_COLLISION].duration)
         if info["blocks"]["ids"].size:
             push = dict(oracle.act(obs, info), primitive=1,
                         angle=np.array([rng.uniform(-np.pi, np.pi)], dtype=np.float32))
@@ -48,7 +54,9 @@ def measure(num_objects: int, repeats: int = 10) -> dict:
             pushes.append(time.perf_counter() - t)
     return {"num_objects": num_objects, "repeats": repeats,
             "ms_per_heightmap": _median_ms(maps), "ms_per_grasp": _median_ms(grasps),
-            "ms_per_push": _median_ms(pushes), "s_per_reset": float(np.median(resets))}
+            "ms_per_push": _median_ms(pushes), "s_per_reset": float(np.median(resets)),
+            "ms_per_grasp_in_solver": _median_ms(solver),
+            "ms_per_grasp_in_collision": _median_ms(collision)}
 
 
 def measure_camera(num_objects: int = 25, repeats: int = 10) -> dict:
