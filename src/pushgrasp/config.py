@@ -7,6 +7,8 @@ written anywhere else. All lengths are metres, angles radians, times seconds.
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 from dataclasses import dataclass, field
 
 
@@ -59,6 +61,25 @@ class GripperConfig:
     def finger_travel(self) -> float:
         """Travel of one finger from closed (faces touching) to fully open."""
         return self.max_opening / 2
+
+    def validate(self, where: str = "sim.gripper") -> GripperConfig:
+        """Raise ConfigError naming the first invalid field; return self for chaining."""
+        for name, lo, hi, lo_open in (
+                ("max_opening", 0, 0.5, True), ("finger_thickness", 0, 0.1, True),
+                ("finger_width", 0, 0.2, True), ("finger_length", 0, 0.5, True),
+                ("finger_force", 0, None, True), ("finger_friction", 0, None, True),
+                ("finger_kp", 0, None, True), ("finger_damping", 0, None, False),
+                ("grasp_depth", 0, 0.5, False), ("min_tip_height", 0, 0.5, False),
+                ("lift_height", 0, 1.0, True), ("push_clearance", 0, 0.5, False),
+                ("push_length", 0, 2.0, True), ("speed", 0, 10.0, True),
+                ("push_speed", 0, 10.0, True)):
+            _finite(f"{where}.{name}", getattr(self, name), lo, hi, lo_open=lo_open)
+        h = self.home
+        if (not isinstance(h, (tuple, list)) or len(h) != 3
+                or not all(_is_real(x) and math.isfinite(x) for x in h) or not 0 < h[2] <= 2.0):
+            raise ConfigError(f"{where}.home must be 3 finite numbers (x, y, z) with z in "
+                              f"(0, 2] m, got {h!r}")
+        return self
 
 
 CAMERAS = ("exact", "projected", "projected-noisy")
@@ -120,42 +141,118 @@ class SimConfig:
         return self.workspace_size / self.heightmap_size
 
     def validate(self) -> SimConfig:
-        """Raise ConfigError naming the first invalid field; return self for chaining."""
-        if self.num_objects <= 0:
-            raise ConfigError(f"num_objects must be positive, got {self.num_objects}")
-        if self.heightmap_size < 8:
-            raise ConfigError(f"heightmap_size must be at least 8, got {self.heightmap_size}")
-        if not 0 < self.block_min_side <= self.block_max_side:
+        """Raise ConfigError naming the first invalid field (``sim.<field>``, or
+        ``sim.gripper.<field>``); return self for chaining. Every number must be finite and in
+        its range, and the fields must agree with each other: the gripper fits in the
+        workspace and waits outside it, some block fits between the fingers, drops stay within
+        the workspace and below escape_distance."""
+        self.gripper.validate()
+        _integer("sim.num_objects", self.num_objects, 1, MAX_OBJECTS,
+                 f"a positive integer, at most {MAX_OBJECTS}")
+        _integer("sim.heightmap_size", self.heightmap_size, *HEIGHTMAP_SIZES)
+        _finite("sim.workspace_size", self.workspace_size, 0, 2.0, lo_open=True)
+        _finite("sim.block_min_side", self.block_min_side, 0, None, lo_open=True)
+        _finite("sim.block_max_side", self.block_max_side, 0, None, lo_open=True)
+        if not self.block_min_side <= self.block_max_side:
             raise ConfigError(
                 f"block sides must satisfy 0 < block_min_side <= block_max_side, got "
-                f"{self.block_min_side}, {self.block_max_side}"
+                f"sim.block_min_side={self.block_min_side}, "
+                f"sim.block_max_side={self.block_max_side}"
             )
-        needed = self.gripper.max_opening + 2 * self.gripper.finger_thickness
+        g = self.gripper
+        needed = g.max_opening + 2 * g.finger_thickness
         if self.workspace_size < 2 * needed:
             raise ConfigError(
-                f"workspace_size {self.workspace_size} m is too small for the gripper "
+                f"sim.workspace_size {self.workspace_size} m is too small for the gripper "
                 f"(needs at least {2 * needed:.3f} m)"
             )
-        if self.timestep <= 0:
-            raise ConfigError(f"timestep must be positive, got {self.timestep}")
+        if not max(abs(g.home[0]), abs(g.home[1])) > self.workspace_size / 2:
+            raise ConfigError(f"sim.gripper.home {tuple(g.home)} must lie outside the "
+                              f"{self.workspace_size:g} m workspace (|x| or |y| > "
+                              f"{self.workspace_size / 2:g}), clear of falling blocks")
+        if not self.block_min_side < g.max_opening:
+            raise ConfigError(f"sim.block_min_side {self.block_min_side} must be smaller than "
+                              f"sim.gripper.max_opening {g.max_opening}: no block could be held")
+        if not self.block_max_side <= self.workspace_size / 2:
+            raise ConfigError(f"sim.block_max_side must be at most half of sim.workspace_size "
+                              f"({self.workspace_size / 2:g} m), got {self.block_max_side}")
+        _finite("sim.timestep", self.timestep, 0, MAX_TIMESTEP, lo_open=True)
+        _finite("sim.drop_height", self.drop_height, 0, 1.0)
+        _finite("sim.drop_radius", self.drop_radius, 0, self.workspace_size / 2)
+        _finite("sim.drop_damping", self.drop_damping, 0, None)
+        _finite("sim.drop_interval", self.drop_interval, 0, 1.0)
+        _finite("sim.block_friction", self.block_friction, 0, None, lo_open=True)
+        _finite("sim.block_density", self.block_density, 0, None, lo_open=True)
+        _finite("sim.settle_time", self.settle_time, 0, 60.0)
+        _finite("sim.settle_speed", self.settle_speed, 0, None, lo_open=True)
+        _integer("sim.max_redrops", self.max_redrops, 0, 100)
+        reach = max(self.workspace_size / math.sqrt(2), self.drop_height + 2 * self.block_max_side)
+        _finite("sim.escape_distance", self.escape_distance, reach, None, lo_open=True)
         if self.scene_family not in SCENE_FAMILIES:
-            raise ConfigError(f"scene_family must be one of {', '.join(SCENE_FAMILIES)}, "
+            raise ConfigError(f"sim.scene_family must be one of {', '.join(SCENE_FAMILIES)}, "
                               f"got {self.scene_family!r}")
         w = self.mixture_weights
-        if len(w) != 3 or any(not (x >= 0) for x in w) or sum(w) <= 0:
-            raise ConfigError(f"mixture_weights must be 3 non-negative numbers (pile, dense, "
-                              f"packed) with a positive sum, got {w}")
-        if not 0 <= self.packed_max_gap < self.gripper.finger_thickness:
-            raise ConfigError(f"packed_max_gap must lie in [0, finger_thickness), got "
+        if (not isinstance(w, (tuple, list)) or len(w) != 3
+                or any(not _is_real(x) or not math.isfinite(x) or x < 0 for x in w)
+                or sum(w) <= 0):
+            raise ConfigError(f"sim.mixture_weights must be 3 finite non-negative numbers (pile, "
+                              f"dense, packed) with a positive sum, got {w}")
+        _finite("sim.packed_max_gap", self.packed_max_gap, 0, None)
+        if not 0 <= self.packed_max_gap < g.finger_thickness:
+            raise ConfigError(f"sim.packed_max_gap must lie in [0, finger_thickness), got "
                               f"{self.packed_max_gap}")
-        if not self.block_max_side <= self.dense_max_side < self.gripper.max_opening * 2:
-            raise ConfigError(f"dense_max_side must lie in [block_max_side, 2 × max_opening), "
+        _finite("sim.dense_max_side", self.dense_max_side, 0, None, lo_open=True)
+        if not self.block_max_side <= self.dense_max_side < g.max_opening * 2:
+            raise ConfigError(f"sim.dense_max_side must lie in [block_max_side, 2 × max_opening), "
                               f"got {self.dense_max_side}")
         if self.camera not in CAMERAS:
-            raise ConfigError(f"camera must be one of {', '.join(CAMERAS)}, got {self.camera!r}")
+            raise ConfigError(f"sim.camera must be one of {', '.join(CAMERAS)}, "
+                              f"got {self.camera!r}")
+        _finite("sim.dense_square", self.dense_square, 0, None, lo_open=True)
         if not 0 < self.dense_square <= self.workspace_size:
-            raise ConfigError(f"dense_square must lie in (0, workspace_size], got {self.dense_square}")
+            raise ConfigError(f"sim.dense_square must lie in (0, workspace_size], got "
+                              f"{self.dense_square}")
+        if not g.push_length <= self.workspace_size:
+            raise ConfigError(f"sim.gripper.push_length must be at most sim.workspace_size "
+                              f"({self.workspace_size:g} m), got {g.push_length}")
         return self
+
+
+MAX_OBJECTS = 100
+"""Most blocks a scene may hold (SimConfig.num_objects, --objects)."""
+HEIGHTMAP_SIZES = (16, 512)
+"""Smallest and largest heightmap side in pixels (SimConfig.heightmap_size)."""
+MAX_TIMESTEP = 0.01
+"""Longest physics step (s); grasps need about 2 ms (DESIGN.md), 5 ms with defaults failed."""
+
+
+def _is_real(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def _interval(lo, hi, lo_open, hi_open) -> str:
+    if hi is None:
+        return f"{'>' if lo_open else '≥'} {lo:g}"
+    return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+
+
+def _finite(name: str, value, lo=None, hi=None, lo_open=False, hi_open=False) -> None:
+    """ConfigError unless value is a finite real number within the interval."""
+    ok = _is_real(value) and math.isfinite(value)
+    if ok and lo is not None:
+        ok = value > lo if lo_open else value >= lo
+    if ok and hi is not None:
+        ok = value < hi if hi_open else value <= hi
+    if not ok:
+        where = "" if lo is None else " " + _interval(lo, hi, lo_open, hi_open)
+        raise ConfigError(f"{name} must be a finite number{where}, got {value!r}")
+
+
+def _integer(name: str, value, lo: int, hi: int, what: str | None = None) -> None:
+    if not (isinstance(value, numbers.Integral) and not isinstance(value, bool)
+            and lo <= value <= hi):
+        raise ConfigError(f"{name} must be {what or f'an integer in [{lo}, {hi}]'}, "
+                          f"got {value!r}")
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,13 @@
 
 ``reset(seed=s)`` fully determines the scene; ``reset(options={"scene": {"half_sizes": ...,
 "poses": ...}})`` places given blocks instead of dropping random ones.
+
+The env refuses what it cannot simulate, with a ValueError naming the field and its state
+unchanged: an invalid SimConfig (at construction, `SimConfig.validate`); a given scene that is
+malformed or that holds a block outside the workspace, two overlapping blocks, or a block
+whose smallest side does not fit between the open fingers (`scenes.validate_options`, the
+validator scene files go through too); an action whose primitive is not exactly 0 or 1
+(1.7, True and "1" are refused, not truncated), or whose pixel or angle is out of range.
 """
 
 from __future__ import annotations
@@ -47,6 +54,23 @@ def closing_yaw(rot: np.ndarray, half_sizes: np.ndarray) -> np.ndarray:
         a = order[int(np.argmin(proj))]
         yaws[i] = math.atan2(r[1, a], r[0, a])
     return (yaws + np.pi / 2) % np.pi - np.pi / 2
+
+
+def _primitive(value) -> int:
+    """GRASP or PUSH from an action's primitive: an integer (Python, NumPy, or a one-element
+    integer array) or an integral float equal to 0 or 1. Anything else — 1.7, True, "1", 2 —
+    is a ValueError naming the field, never truncated or coerced."""
+    v = value
+    if isinstance(v, np.ndarray) and v.size == 1:
+        v = v.reshape(()).item() if v.dtype.kind in "iuf" else v
+    elif isinstance(v, np.generic) and not isinstance(v, np.bool_):
+        v = v.item()
+    ok = (isinstance(v, (int, float)) and not isinstance(v, bool)
+          and (v == GRASP or v == PUSH))
+    if not ok:
+        raise ValueError(f"action field 'primitive' must be exactly 0 (grasp) or 1 (push), "
+                         f"got {value!r}")
+    return int(v)
 
 
 GRIPPER_RGB = (255, 255, 255)
@@ -145,6 +169,14 @@ class ClutterEnv(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        # Refuse what cannot be simulated before anything changes (ValueError naming the field).
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        scene_spec = (options or {}).get("scene")
+        if scene_spec is not None:
+            from pushgrasp.scenes import validate_options
+
+            given = validate_options(scene_spec, self.sim_cfg)
         super().reset(seed=seed)
         if self.sim_cfg.camera == "projected-noisy":  # its own stream: scenes stay as without it
             from pushgrasp.sim import rgbd_camera as rc
@@ -153,13 +185,12 @@ class ClutterEnv(gym.Env):
                 [int(self.np_random.bit_generator.state["state"]["state"] % 2**63), 17])
             self._true_camera_pose = rc.DepthNoise().miscalibrate(rc.overhead_pose(),
                                                                   self._camera_rng)
-        scene_spec = (options or {}).get("scene")
         if scene_spec is not None:
-            half = np.asarray(scene_spec["half_sizes"], dtype=np.float64)
-            rgb = np.asarray(scene_spec.get("rgb", BlockSet.sample(
-                dataclasses.replace(self.sim_cfg, num_objects=len(half)), self.np_random).rgb))
-            self.scene.reset(self.np_random, blocks=BlockSet(half, rgb),
-                             poses=np.asarray(scene_spec["poses"], dtype=np.float64))
+            half, poses, rgb = given
+            if rgb is None:
+                rgb = BlockSet.sample(dataclasses.replace(self.sim_cfg, num_objects=len(half)),
+                                      self.np_random).rgb
+            self.scene.reset(self.np_random, blocks=BlockSet(half, rgb), poses=poses)
         else:
             self.scene.reset(self.np_random)
         self._counts = dict(grasps=0, successes=0, pushes=0, actions=0, picked=0, lost=0,
@@ -291,12 +322,7 @@ class ClutterEnv(gym.Env):
         for key in ("primitive", "pixel", "angle"):
             if key not in action:
                 raise ValueError(f"action is missing field {key!r}")
-        try:
-            primitive = int(np.asarray(action["primitive"]).item())
-        except (TypeError, ValueError):
-            raise ValueError(f"action field 'primitive' must be 0 (grasp) or 1 (push), got {action['primitive']!r}") from None
-        if primitive not in (GRASP, PUSH):
-            raise ValueError(f"action field 'primitive' must be 0 (grasp) or 1 (push), got {primitive}")
+        primitive = _primitive(action["primitive"])
         pixel = np.asarray(action["pixel"], dtype=np.float64).reshape(-1)
         n = self.sim_cfg.heightmap_size
         if pixel.shape != (2,) or not np.all(np.isfinite(pixel)) or np.any(pixel < 0) or np.any(pixel > n - 1):

@@ -34,9 +34,8 @@ the measured ones) and listed under ``failed_episodes`` / ``failed``.
 
 from __future__ import annotations
 
-import json
+import json  # noqa: F401  (tests patch evaluate.json.dump; outputs uses json.dump)
 import math
-import os
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -290,9 +289,9 @@ def evaluation_jobs(episodes: int, seed_start: int = TEST_SEED_START, *, family:
             raise ConfigError(f"no shipped arrangement is named {layout!r}; shipped: "
                               f"{', '.join(arrangements.names())}")
         loaded = [(str(arrangements.SCENES_DIR / f"{layout}.json"),
-                   arrangements.load(layout, sim.workspace_size))]
+                   arrangements.load(layout, sim=sim))]
     else:
-        loaded = arrangements.load_path(scenes, sim.workspace_size)
+        loaded = arrangements.load_path(scenes, sim=sim)
     cycle = [loaded[i % len(loaded)] for i in range(episodes)]
     return Jobs(suite or (f"layout {layout}" if layout else str(scenes)), seeds, env_kwargs,
                 {s: scene for s, (_, scene) in zip(seeds, cycle)},
@@ -332,16 +331,8 @@ def format_row(summary: dict) -> str:
 
 
 def write_json(summary: dict, path) -> None:
-    """Write atomically: a temporary file renamed into place."""
-    path = os.fspath(path)
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = f"{path}.{os.getpid()}.tmp"
-    try:
-        with open(tmp, "w") as f:
-            json.dump(summary, f, indent=1)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    """Write strict JSON atomically (pushgrasp.outputs.write_json: a temporary file renamed
+    into place; NaN / infinity written as null with a "<key>_reason" beside it)."""
+    from pushgrasp.outputs import write_json as strict_write
+
+    strict_write(path, summary)

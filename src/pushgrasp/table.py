@@ -361,18 +361,22 @@ def make_table(episodes: int, suite: str = "pile", workers: int | None = None,
     Every finished row is also saved at once as out/rows/<key>.json, so a stopped table loses
     at most the row it was running; with resume, the rows saved there for the same suite,
     episodes and objects are kept and only the others run (two tables with different --rows
-    may share one out folder; a last --resume run then writes the whole table)."""
+    may share one out folder; a last --resume run then writes the whole table).
+
+    `out` is checked before any row runs and created only when a row has finished; the four
+    table files are written into a temporary folder beside it and renamed in together
+    (pushgrasp.outputs.atomic_dir), so a run that fails leaves no half-written table."""
     from pushgrasp.evaluate import write_json
+    from pushgrasp.outputs import atomic_dir, check_dir
 
     t = time.perf_counter()
+    check_dir(out, "--out")
     jobs = suite_jobs(suite, episodes, objects)
     suite = jobs.suite
-    os.makedirs(out, exist_ok=True)
     stamp = {"suite": suite, "episodes": episodes, "objects": objects}
     done = _finished_rows(os.path.join(out, "rows"), stamp) if resume else {}
 
     def save(partial):
-        os.makedirs(os.path.join(out, "rows"), exist_ok=True)
         row = partial[-1]
         write_json({**stamp, "command": command, "row": row},
                    os.path.join(out, "rows", f"{row['key']}.json"))
@@ -380,14 +384,17 @@ def make_table(episodes: int, suite: str = "pile", workers: int | None = None,
     results = run_rows(episodes, suite, workers, objects, rows, progress, jobs=jobs, done=done,
                        on_row=save)
     md = to_markdown(results, suite, episodes, objects, arrangements=bool(jobs.scenes))
-    files = [os.path.join(out, f"table.{ext}") for ext in ("md", "csv", "json", "png")]
-    with open(files[0], "w") as f:
-        f.write(md + "\n")
-    write_csv(results, files[1])
-    write_json({"command": command, "suite": suite, "scene_files": list(jobs.files),
-                "episodes": episodes, "objects": objects, "workers": workers,
-                "wall_s": time.perf_counter() - t, "rows": results}, files[2])
-    plot_table(results, files[3], title=f"suite {suite}, {episodes} episodes per row")
+    names = [f"table.{ext}" for ext in ("md", "csv", "json", "png")]
+    with atomic_dir(out) as tmp:
+        staged = [os.path.join(tmp, n) for n in names]
+        with open(staged[0], "w") as f:
+            f.write(md + "\n")
+        write_csv(results, staged[1])
+        write_json({"command": command, "suite": suite, "scene_files": list(jobs.files),
+                    "episodes": episodes, "objects": objects, "workers": workers,
+                    "wall_s": time.perf_counter() - t, "rows": results}, staged[2])
+        plot_table(results, staged[3], title=f"suite {suite}, {episodes} episodes per row")
+    files = [os.path.join(out, n) for n in names]
     if cards:
         files += record_in_cards(results, suite, command)
     return {"markdown": md, "rows": results, "files": files, "suite": suite}

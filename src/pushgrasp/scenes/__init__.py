@@ -23,8 +23,12 @@ Your own arrangements in this format run with ``pushgrasp evaluate --scenes FILE
 ``pushgrasp table --suite FOLDER`` and ``pushgrasp demo|explain --scene FILE`` (a folder's
 ``*.json`` files are cycled in sorted order; ``load_path``). `load` and `load_path` refuse a
 file with a missing field, wrong shapes, non-finite numbers, a centre outside the workspace
-(|x|, |y| <= 0.25 m, z > 0) or a name used twice in a folder, with one line naming the file
-and the field; the commands load every file before any episode runs.
+(|x|, |y| <= 0.25 m, z > 0), a block sunk into the table or reaching above 1 m, two blocks
+interpenetrating by more than 2 mm, a block whose smallest side does not fit between the open
+fingers, more than 100 blocks, or a name used twice in a folder, with one line naming the file
+and the field; the commands load every file before any episode runs. The block checks
+(`check_blocks`) are the same ones ``ClutterEnv.reset`` applies to ``options["scene"]``
+(`validate_options`), against the run's SimConfig (its workspace and gripper).
 """
 
 from __future__ import annotations
@@ -57,14 +61,104 @@ def _numbers(block: dict, key: str, n: int, where: str, what: str, hint: str = "
     return v
 
 
-def validate(scene, where: str = "scene", workspace_size: float | None = None) -> dict:
-    """Raise ValueError naming `where` and the first malformed field; return the scene.
+OVERLAP_TOLERANCE = 0.002
+"""Blocks may interpenetrate (each other, or the table) by at most this much (m) as placed:
+arrangements laid edge to edge or stacked touch, two blocks at one spot do not."""
+MAX_TOP = 1.0
+"""Highest point a placed block may reach (m): the top of the observation's heightmap range."""
 
-    Block centres must lie inside the workspace (side `workspace_size`, default SimConfig's),
-    so that no block is counted as lost before the first action."""
+
+def _sim(sim=None, workspace_size: float | None = None):
     from pushgrasp.config import SimConfig
 
-    half_ws = (SimConfig().workspace_size if workspace_size is None else workspace_size) / 2
+    sim = sim or SimConfig()
+    if workspace_size is not None and workspace_size != sim.workspace_size:
+        import dataclasses
+
+        sim = dataclasses.replace(sim, workspace_size=workspace_size)
+    return sim
+
+
+def _rotations(quats: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotation matrices of unit quaternions (w, x, y, z), MuJoCo's order."""
+    q = quats / np.linalg.norm(quats, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], 1)
+
+
+def _penetration(ca, ra, ha, cb, rb, hb) -> float:
+    """Depth (m) by which two boxes interpenetrate along their least-overlap separating axis
+    (the separating-axis test over the 15 axes of two boxes); ≤ 0 when they are apart."""
+    axes = [ra[:, k] for k in range(3)] + [rb[:, k] for k in range(3)]
+    axes += [np.cross(ra[:, i], rb[:, j]) for i in range(3) for j in range(3)]
+    depth = np.inf
+    for axis in axes:
+        n = np.linalg.norm(axis)
+        if n < 1e-9:
+            continue
+        axis = axis / n
+        reach = np.abs(axis @ ra) @ ha + np.abs(axis @ rb) @ hb
+        depth = min(depth, reach - abs(axis @ (cb - ca)))
+    return float(depth)
+
+
+def check_blocks(half_sizes, poses, where: str, name, sim=None) -> None:
+    """Raise ValueError unless the blocks can be simulated as placed: (n, 3) positive half
+    sizes that fit between the open fingers along their smallest side and (n, 7) poses with a
+    unit quaternion, a centre over the workspace, not sunk into the table, no part above
+    MAX_TOP and no two blocks overlapping. name(i, key) spells field `key` of block i."""
+    sim = _sim(sim)
+    half_ws, opening = sim.workspace_size / 2, sim.gripper.max_opening
+    h = np.asarray(half_sizes, dtype=np.float64)
+    p = np.asarray(poses, dtype=np.float64)
+    for i in range(len(h)):
+        if not np.all(h[i] > 0):
+            raise ValueError(f"{where}: {name(i, 'half_size')} must be 3 positive numbers")
+        if 2 * h[i].min() >= opening:
+            raise ValueError(f"{where}: {name(i, 'half_size')} {h[i].tolist()} is larger than "
+                             f"the gripper can ever hold: its smallest side "
+                             f"{2 * h[i].min():.3f} m does not fit the {opening:g} m opening")
+        if np.any(h[i] > half_ws):
+            raise ValueError(f"{where}: {name(i, 'half_size')} {h[i].tolist()} must be at most "
+                             f"half the workspace ({half_ws:g} m) in every axis")
+        if abs(np.linalg.norm(p[i, 3:]) - 1) > 1e-3:
+            raise ValueError(f"{where}: {name(i, 'pose')} quaternion must have unit norm")
+        if np.any(np.abs(p[i, :2]) > half_ws) or p[i, 2] <= 0:
+            raise ValueError(f"{where}: {name(i, 'pose')} centre ({p[i, 0]:g}, {p[i, 1]:g}, "
+                             f"{p[i, 2]:g}) must lie inside the workspace: |x|, |y| <= "
+                             f"{half_ws:g} m, z > 0")
+    rot = _rotations(p[:, 3:])
+    reach_z = np.einsum("bj,bj->b", np.abs(rot[:, 2, :]), h)
+    for i in range(len(h)):
+        if p[i, 2] - reach_z[i] < -OVERLAP_TOLERANCE:
+            raise ValueError(f"{where}: {name(i, 'pose')} puts the block "
+                             f"{1000 * (reach_z[i] - p[i, 2]):.0f} mm into the table (z = 0)")
+        if p[i, 2] + reach_z[i] > MAX_TOP:
+            raise ValueError(f"{where}: {name(i, 'pose')} puts the block's top above "
+                             f"{MAX_TOP:g} m, the heightmap's range")
+    radius = np.linalg.norm(h, axis=1)
+    for i in range(len(h)):
+        near = np.flatnonzero(np.linalg.norm(p[i + 1:, :3] - p[i, :3], axis=1)
+                              < radius[i + 1:] + radius[i]) + i + 1
+        for j in near:
+            depth = _penetration(p[i, :3], rot[i], h[i], p[j, :3], rot[j], h[j])
+            if depth > OVERLAP_TOLERANCE:
+                raise ValueError(f"{where}: {name(i, 'pose')} and {name(j, 'pose')} overlap by "
+                                 f"{1000 * depth:.0f} mm; blocks must not interpenetrate")
+
+
+def validate(scene, where: str = "scene", workspace_size: float | None = None,
+             sim=None) -> dict:
+    """Raise ValueError naming `where` and the first malformed field; return the scene.
+
+    Beyond the format: every block must be one the env can simulate as placed
+    (`check_blocks`, against `sim` — default SimConfig — with workspace side
+    `workspace_size` if given), so that no block is counted as lost before the first action."""
+    sim = _sim(sim, workspace_size)
     if not isinstance(scene, dict):
         raise ValueError(f"{where}: must be a JSON object with name, description and blocks")
     for key in ("name", "description", "blocks"):
@@ -76,27 +170,79 @@ def validate(scene, where: str = "scene", workspace_size: float | None = None) -
     blocks = scene["blocks"]
     if not isinstance(blocks, list) or not blocks:
         raise ValueError(f"{where}: 'blocks' must be a non-empty list")
+    _check_count(len(blocks), where, "'blocks'")
+    half, poses = [], []
     for i, b in enumerate(blocks):
         field = f"blocks[{i}]"
         if not isinstance(b, dict):
             raise ValueError(f"{where}: {field} must be an object with half_size and pose")
-        h = _numbers(b, "half_size", 3, where, f"{field}.half_size")
-        if not np.all(h > 0):
+        half.append(_numbers(b, "half_size", 3, where, f"{field}.half_size"))
+        if not np.all(half[-1] > 0):
             raise ValueError(f"{where}: {field}.half_size must be 3 positive numbers")
-        p = _numbers(b, "pose", 7, where, f"{field}.pose", " [x,y,z,qw,qx,qy,qz]")
-        if abs(np.linalg.norm(p[3:]) - 1) > 1e-3:
-            raise ValueError(f"{where}: {field}.pose quaternion must have unit norm")
-        if np.any(np.abs(p[:2]) > half_ws) or p[2] <= 0:
-            raise ValueError(f"{where}: {field}.pose centre ({p[0]:g}, {p[1]:g}, {p[2]:g}) must "
-                             f"lie inside the workspace: |x|, |y| <= {half_ws:g} m, z > 0")
+        poses.append(_numbers(b, "pose", 7, where, f"{field}.pose", " [x,y,z,qw,qx,qy,qz]"))
         if "rgb" in b:
             c = _numbers(b, "rgb", 3, where, f"{field}.rgb")
             if np.any(c < 0) or np.any(c > 1):
                 raise ValueError(f"{where}: {field}.rgb must be 3 numbers in [0, 1]")
+    check_blocks(half, poses, where, lambda i, key: f"blocks[{i}].{key}", sim)
     return scene
 
 
-def load(name_or_path, workspace_size: float | None = None) -> dict:
+def _check_count(n: int, where: str, what: str) -> None:
+    from pushgrasp.config import MAX_OBJECTS
+
+    if n > MAX_OBJECTS:
+        raise ValueError(f"{where}: {what} holds {n} blocks; at most {MAX_OBJECTS}")
+
+
+def validate_options(spec, sim=None, where: str = "options['scene']"):
+    """The ``options["scene"]`` of ClutterEnv.reset — ``{"half_sizes": (n, 3), "poses":
+    (n, 7), "rgb": (n, 3) optional}`` — checked as `validate` checks a scene file (same
+    `check_blocks`); return (half_sizes, poses, rgb or None) as float arrays, or raise
+    ValueError naming the field."""
+    if not isinstance(spec, dict):
+        raise ValueError(f"{where}: must be a dict with half_sizes, poses and optionally rgb, "
+                         f"got {type(spec).__name__}")
+    unknown = sorted(set(spec) - {"half_sizes", "poses", "rgb"})
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {', '.join(map(repr, unknown))}; "
+                         f"expected half_sizes, poses, rgb (scene_options turns a scene file "
+                         f"into these)")
+    for key in ("half_sizes", "poses"):
+        if key not in spec:
+            raise ValueError(f"{where}: missing field {key!r}")
+    lists = {}
+    for key, width in (("half_sizes", 3), ("poses", 7), ("rgb", 3)):
+        if key not in spec:
+            continue
+        v = spec[key]
+        if isinstance(v, (str, bytes, dict)) or not hasattr(v, "__len__") or len(v) == 0:
+            raise ValueError(f"{where}: {key} must be a non-empty list of {width}-number "
+                             f"entries, got {_short(v)}")
+        hint = " [x,y,z,qw,qx,qy,qz]" if key == "poses" else ""
+        lists[key] = [_numbers({key: e}, key, width, where, f"{key}[{i}]", hint)
+                      for i, e in enumerate(v)]
+    n = len(lists["half_sizes"])
+    for key in ("poses", "rgb"):
+        if key in lists and len(lists[key]) != n:
+            raise ValueError(f"{where}: {key} has {len(lists[key])} entries but "
+                             f"half_sizes has {n}: one per block")
+    _check_count(n, where, "half_sizes")
+    rgb = lists.get("rgb")
+    if rgb is not None and (np.any(np.asarray(rgb) < 0) or np.any(np.asarray(rgb) > 1)):
+        raise ValueError(f"{where}: rgb values must lie in [0, 1]")
+    check_blocks(lists["half_sizes"], lists["poses"], where,
+                 lambda i, key: f"{'poses' if key == 'pose' else 'half_sizes'}[{i}]", sim)
+    return (np.asarray(lists["half_sizes"]), np.asarray(lists["poses"]),
+            None if rgb is None else np.asarray(rgb))
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def load(name_or_path, workspace_size: float | None = None, sim=None) -> dict:
     """An arrangement by name (shipped) or by path to a JSON file of the same format."""
     p = Path(name_or_path)
     if p.is_dir():
@@ -111,14 +257,14 @@ def load(name_or_path, workspace_size: float | None = None) -> dict:
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"scene file {str(p)!r} is not valid JSON: {err}") from None
     where = p.name if p.parent == SCENES_DIR else str(p)
-    return validate(scene, where=where, workspace_size=workspace_size)
+    return validate(scene, where=where, workspace_size=workspace_size, sim=sim)
 
 
 def load_all() -> list[dict]:
     return [load(n) for n in names()]
 
 
-def load_path(path, workspace_size: float | None = None) -> list[tuple[str, dict]]:
+def load_path(path, workspace_size: float | None = None, sim=None) -> list[tuple[str, dict]]:
     """[(file, arrangement)] of one scene file, or of every ``*.json`` in a folder (sorted by
     file name: the order episodes cycle through). Every file is read and validated here, so a
     bad one is refused before any episode runs; names must be unique (per-scene stats)."""
@@ -130,7 +276,7 @@ def load_path(path, workspace_size: float | None = None) -> list[tuple[str, dict
         raise ValueError(f"scene folder {str(path)!r} holds no *.json scene file")
     out, seen = [], {}
     for f in files:
-        scene = load(f, workspace_size)
+        scene = load(f, workspace_size, sim)
         if scene["name"] in seen:
             raise ValueError(f"{f}: 'name' {scene['name']!r} is also the name in "
                              f"{seen[scene['name']]}")
