@@ -96,7 +96,11 @@ def test_paired_difference_matches_a_hand_count():
 
     ours = {"per_episode": [ep(1, 4, 4, 5), ep(2, 3, 4, 4), ep(3, 2, 2, 2)]}
     ref = {"per_episode": [ep(1, 4, 5, 5), ep(2, 3, 3, 3), ep(4, 1, 1, 1)]}  # seed 4 unshared
-    mean, half, n = paired_difference(ours, ref, "action_efficiency")
-    assert n == 2 and abs(mean - ((0.8 - 0.8) + (0.75 - 1.0)) / 2) < 1e-12 and half > 0
-    mean, _, _ = paired_difference(ours, ref, "grasp_success")
+    mean, lo, hi, n = paired_difference(ours, ref, "action_efficiency")
+    assert n == 2 and abs(mean - ((0.8 - 0.8) + (0.75 - 1.0)) / 2) < 1e-12
+    # two pairs (0 and −0.25): the bootstrap means are 0, −0.125 or −0.25
+    assert lo == -0.25 and hi == 0.0
+    mean, _, _, _ = paired_difference(ours, ref, "grasp_success")
     assert abs(mean - ((1.0 - 0.8) + (0.75 - 1.0)) / 2) < 1e-12
+    # a row equal to its reference differs by exactly 0, interval included
+    assert paired_difference(ref, ref, "grasp_success")[:3] == (0.0, 0.0, 0.0)

@@ -36,61 +36,13 @@ from __future__ import annotations
 
 import json  # noqa: F401  (tests patch evaluate.json.dump; outputs uses json.dump)
 import math
-import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from pushgrasp.config import EPISODE_TIMEOUT_S, TEST_SEED_START
 
-FAILED = "failed"
-"""end_reason of an episode that produced no result (see the module docstring)."""
-CLEARED, EMPTIED = "cleared", "emptied"
-"""end_reasons of an episode that left the table empty: all blocks grasped, or some lost."""
-
-
-@dataclass
-class EpisodeRecord:
-    seed: int
-    objects: int
-    grasps: int
-    successes: int
-    pushes: int
-    actions: int
-    picked: int
-    cleared: bool
-    lost: int
-    end_reason: str
-    sim_error: str | None = None
-    seconds: float = 0.0
-    decision_ms: float = 0.0
-    """Mean time the policy took to choose one action."""
-    error: str | None = None
-    """Why a failed episode (end_reason "failed") has no result: its worker died or it raised."""
-    lost_by_grasp: int = 0
-    """Blocks that left the workspace during a grasp (a neighbour squeezed out or knocked off)."""
-    lost_by_push: int = 0
-    """Blocks that left the workspace during a push."""
-    family: str | None = None
-    """The scene family the env drew this episode from (info["family"])."""
-
-    @property
-    def table_emptied(self) -> bool:
-        """Every block left the table, grasped or lost: the paper's notion of a complete episode."""
-        return self.end_reason in (CLEARED, EMPTIED)
-
-    @classmethod
-    def failed(cls, seed: int, error: str) -> EpisodeRecord:
-        return cls(seed=seed, objects=0, grasps=0, successes=0, pushes=0, actions=0, picked=0,
-                   cleared=False, lost=0, end_reason=FAILED, error=error)
-
-    @property
-    def grasp_success(self) -> float | None:
-        return self.successes / self.grasps if self.grasps else None
-
-    @property
-    def action_efficiency(self) -> float | None:
-        return self.successes / self.actions if self.actions else None
+from pushgrasp.episode import CLEARED, EMPTIED, FAILED, EpisodeRecord, run_episode  # noqa: F401
 
 
 def mean_ci(values) -> tuple[float, float]:
@@ -132,35 +84,6 @@ def summarize(records: list[EpisodeRecord], policy: str = "") -> dict:
         "failed": [{"seed": r.seed, "error": r.error} for r in failed],
         "per_episode": [asdict(r) for r in everything],
     }
-
-
-def run_episode(env, policy, seed: int, on_step=None, options: dict | None = None) -> EpisodeRecord:
-    """Play one episode to its end; on_step(obs, action, info) is called after every step;
-    options go to env.reset (e.g. {"scene": ...} to place given blocks)."""
-    start = time.perf_counter()
-    policy.reset(seed)
-    obs, info = env.reset(seed=seed, options=options)
-    decide = 0.0
-    lost = {0: 0, 1: 0}  # by primitive: 0 grasp, 1 push (the env's action encoding)
-    done = not info["blocks"]["ids"].size
-    while not done:
-        t = time.perf_counter()
-        action = policy.act(obs, info)
-        decide += time.perf_counter() - t
-        lost_before = info["lost"]
-        obs, _, terminated, truncated, info = env.step(action)
-        lost[int(action["primitive"])] += info["lost"] - lost_before
-        if on_step is not None:
-            on_step(obs, action, info)
-        done = terminated or truncated
-    return EpisodeRecord(
-        seed=seed, objects=info["num_objects"], grasps=info["grasps"],
-        successes=info["successes"], pushes=info["pushes"], actions=info["actions"],
-        picked=info["picked"], cleared=bool(info["is_success"]), lost=info["lost"],
-        end_reason=info["end_reason"] or CLEARED, sim_error=info["sim_error"],
-        seconds=time.perf_counter() - start,
-        decision_ms=1000 * decide / max(info["actions"], 1),
-        lost_by_grasp=lost[0], lost_by_push=lost[1], family=info.get("family"))
 
 
 def evaluate(policy_name: str, seeds, workers: int | None = None, policy_kwargs=None,

@@ -254,21 +254,30 @@ PAIRED_REFERENCES = ("vpg-grasp-only", "vpg")
 """Rows every other learned row is compared with, episode by episode on the shared seeds."""
 
 
-def paired_difference(row: dict, ref: dict, metric: str) -> tuple[float, float, int] | None:
-    """(mean, 95% half-width, n) of the per-episode difference row − ref in `metric`
-    ("grasp_success" S/G or "action_efficiency" S/A) over the seeds both ran; the normal
-    approximation on paired differences, which removes the scene-to-scene variance both share."""
+BOOTSTRAP_RESAMPLES = 10_000
+"""Resamples of the paired bootstrap (seeded: the interval is the same on every run)."""
+
+
+def paired_difference(row: dict, ref: dict, metric: str) -> tuple[float, float, float, int] | None:
+    """(mean, 2.5th and 97.5th percentile of its paired bootstrap, n) of the per-episode
+    difference row − ref in `metric` ("grasp_success" S/G or "action_efficiency" S/A) over the
+    seeds both ran. Episodes are resampled in pairs, which removes the scene-to-scene variance
+    both rows share, and the percentile interval needs no normal approximation (differences
+    near 0 with a few large ones are far from normal)."""
     def value(e):
         den = e["grasps"] if metric == "grasp_success" else e["actions"]
         return e["successes"] / den if den else None
 
     ours = {e["seed"]: value(e) for e in row.get("per_episode", [])}
     theirs = {e["seed"]: value(e) for e in ref.get("per_episode", [])}
-    d = np.array([ours[s] - theirs[s] for s in ours
+    d = np.array([ours[s] - theirs[s] for s in sorted(ours)
                   if s in theirs and ours[s] is not None and theirs[s] is not None])
     if len(d) < 2:
         return None
-    return float(d.mean()), float(1.96 * d.std(ddof=1) / math.sqrt(len(d))), len(d)
+    rng = np.random.default_rng(0)
+    means = d[rng.integers(0, len(d), size=(BOOTSTRAP_RESAMPLES, len(d)))].mean(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return float(d.mean()), float(lo), float(hi), len(d)
 
 
 def paired_lines(results: list[dict]) -> list[str]:
@@ -280,7 +289,7 @@ def paired_lines(results: list[dict]) -> list[str]:
     if not refs or not rows:
         return []
     lines = ["", "Paired differences on the same seeds (row − reference, percentage points, "
-                 "mean ± 95% CI of the per-episode difference):", "",
+                 "mean [95% paired-bootstrap interval] of the per-episode difference):", "",
              "| Method | " + " | ".join(f"ΔGS vs {r['label']} | ΔAE vs {r['label']}" for r in refs)
              + " |", "|---|" + "---|---|" * len(refs)]
     for r in rows:
@@ -288,7 +297,8 @@ def paired_lines(results: list[dict]) -> list[str]:
         for ref in refs:
             for metric in ("grasp_success", "action_efficiency"):
                 p = paired_difference(r, ref, metric)
-                cells.append("–" if p is None else f"{100 * p[0]:+.1f} ± {100 * p[1]:.1f}")
+                cells.append("–" if p is None else
+                             f"{100 * p[0]:+.1f} [{100 * p[1]:+.1f}, {100 * p[2]:+.1f}]")
         lines.append(f"| {r['label']} | " + " | ".join(cells) + " |")
     return lines
 
