@@ -57,3 +57,20 @@ def test_demo_fps_is_the_envs_render_fps():
     from pushgrasp.env import ClutterEnv
 
     assert viz.ANIMATION_FPS == ClutterEnv.metadata["render_fps"]
+
+
+def test_scalar_export_reads_back_what_tensorboard_holds(tmp_path):
+    from torch.utils.tensorboard import SummaryWriter
+
+    from pushgrasp import viz
+
+    writer = SummaryWriter(str(tmp_path / "run"))
+    for step, value in ((1, 0.25), (2, 0.5), (5, 0.75)):
+        writer.add_scalar("charts/grasp_success_100", value, step)
+    writer.close()
+    path = viz.export_scalars(str(tmp_path / "run"), ["charts/grasp_success_100"],
+                              str(tmp_path / "scalars.json"))
+    steps, values = viz.read_scalars(path, "charts/grasp_success_100")
+    assert steps.tolist() == [1, 2, 5] and values.tolist() == [0.25, 0.5, 0.75]
+    with pytest.raises(ValueError, match="no scalar 'nope'"):
+        viz.read_scalars(path, "nope")

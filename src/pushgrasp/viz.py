@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 
 import matplotlib
@@ -222,7 +223,15 @@ def plot_sweep(rows: list[dict], path: str) -> str:
 
 
 def read_scalars(run_dir: str, tag: str) -> tuple[np.ndarray, np.ndarray]:
-    """(steps, values) of one TensorBoard scalar tag in a run directory."""
+    """(steps, values) of one TensorBoard scalar tag in a run directory, or in a JSON export of
+    one (`export_scalars`: what results/training/ ships, so a fresh clone can draw the curves)."""
+    if str(run_dir).endswith(".json"):
+        with open(run_dir) as f:
+            scalars = json.load(f).get("scalars", {})
+        if tag not in scalars:
+            raise ValueError(f"scalar export {str(run_dir)!r} has no scalar {tag!r}")
+        pairs = np.asarray(scalars[tag], dtype=np.float64).reshape(-1, 2)
+        return pairs[:, 0].astype(np.int64), pairs[:, 1]
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     acc = EventAccumulator(run_dir, size_guidance={"scalars": 0})
@@ -231,6 +240,19 @@ def read_scalars(run_dir: str, tag: str) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"run {run_dir!r} has no scalar {tag!r}")
     events = acc.Scalars(tag)
     return np.array([e.step for e in events]), np.array([e.value for e in events])
+
+
+def export_scalars(run_dir: str, tags, path: str) -> str:
+    """Write the given TensorBoard scalar tags of run_dir as JSON ({"run", "scalars": {tag:
+    [[step, value], ...]}}), readable by `read_scalars` without TensorBoard's event files."""
+    from pushgrasp.outputs import write_json
+
+    scalars = {}
+    for tag in tags:
+        steps, values = read_scalars(run_dir, tag)
+        scalars[tag] = [[int(a), float(b)] for a, b in zip(steps, values)]
+    write_json(path, {"run": str(run_dir), "scalars": scalars})
+    return path
 
 
 def plot_learning_curves(evaluations: dict[str, dict], rl_run: str | None, path: str) -> str:
