@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 EVAL=${EVAL:-0}
 OUT=${OUT:-runs/pipeline}
-"$PY" -m pushgrasp.train.commands pipeline --out-dir "$OUT" --eval-episodes "$EVAL" "$@"
+"$PY" -m pushgrasp.cli pipeline --out-dir "$OUT" --eval-episodes "$EVAL" "$@"
 if [[ "${SHIP:-1}" == 1 ]]; then
   cp "$OUT"/pretrained.safetensors "$OUT"/pretrained.json src/pushgrasp/weights/
   cp "$OUT"/grasp.safetensors "$OUT"/grasp.json src/pushgrasp/weights/

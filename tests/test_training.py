@@ -185,15 +185,16 @@ def test_tiny_physics_run_of_collect_and_grasp_rl(tmp_path):
 
 
 def test_commands_report_bad_input_in_one_line(tmp_path, capsys):
-    from pushgrasp.train.commands import main
+    from pushgrasp.cli import main
 
-    assert main(["pretrain", "--data", str(tmp_path / "none.npz"), "--quiet"]) == 2
+    assert main(["pretrain", "--data", str(tmp_path / "none.npz"), "--quiet",
+                 "--out", str(tmp_path / "p.safetensors"), "--run-dir", str(tmp_path / "p")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("error:") and "\n" not in err
+    assert err.startswith("pushgrasp pretrain: error:") and "\n" not in err
     bad = tmp_path / "w.safetensors"
     bad.write_bytes(b"junk")
     assert main(["train", "grasp", "--init", str(bad), "--grasps", "1", "--quiet",
-                 "--run-dir", str(tmp_path / "r")]) == 2
+                 "--run-dir", str(tmp_path / "r"), "--out", str(tmp_path / "g.safetensors")]) == 2
     assert "weights file" in capsys.readouterr().err
 
 

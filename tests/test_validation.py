@@ -256,6 +256,137 @@ def test_bad_command_line_values(argv, words, tmp_path, capsys, monkeypatch, no_
     assert listing(tmp_path) == []
 
 
+# --------------------------------------------------------------------------- training commands
+TRAINERS = {"collect": "pushgrasp.train.collect:collect",
+            "pretrain": "pushgrasp.train.pretrain:run_pretrain",
+            "train grasp": "pushgrasp.train.grasp_rl:run_grasp_rl",
+            "train push": "pushgrasp.train.push_rl:run_push_rl",
+            "train-vpg": "pushgrasp.baselines.vpg_train:run_vpg_training",
+            "pipeline": "pushgrasp.cli.train:run_pipeline"}
+
+
+@pytest.fixture
+def no_training(monkeypatch):
+    """Fail loudly if a training stage starts (refused input must stop before any work)."""
+    import importlib
+
+    for target in TRAINERS.values():
+        module, name = target.split(":")
+
+        def refuse(*args, _name=name, **kwargs):
+            raise AssertionError(f"{_name} ran: the input was not refused up front")
+
+        monkeypatch.setattr(importlib.import_module(module), name, refuse)
+
+
+@pytest.mark.parametrize("where", ["under-a-file", "existing-folder"])
+def test_train_grasp_out_is_refused_before_training(where, tmp_path, capsys, monkeypatch,
+                                                    no_training):
+    """`train grasp --out` under a file, or onto an existing folder: one line naming --out,
+    exit 2, nothing created (not the default --run-dir either)."""
+    (tmp_path / "a_file").write_text("x")
+    (tmp_path / "a_folder").mkdir()
+    out, word = ((tmp_path / "a_file" / "g.safetensors", "is a file, not a folder")
+                 if where == "under-a-file" else (tmp_path / "a_folder", "is a folder"))
+    before = listing(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert main(["train", "grasp", "--grasps", "1", "--quiet", "--out", str(out)]) == 2
+    line = one_line(capsys)
+    assert line.startswith("pushgrasp train: error: --out") and word in line, line
+    assert listing(tmp_path) == before
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["collect", "--episodes", "0"], ["--episodes", "positive"]),
+    (["collect", "--workers", "0"], ["--workers", "positive"]),
+    (["collect", "--seed-start", "-1"], ["--seed-start", "≥ 0"]),
+    (["collect", "--out", "{dir}"], ["--out", "is a folder"]),
+    (["collect", "--out", "{file}/sub/d.npz"], ["--out", "is a file, not a folder"]),
+    (["pretrain", "--epochs", "0"], ["--epochs", "positive"]),
+    (["pretrain", "--seed", "-1"], ["--seed", "≥ 0"]),
+    (["pretrain", "--lr", "nan"], ["--lr", "positive"]),
+    (["pretrain", "--run-dir", "{file}/x"], ["--run-dir", "is a file, not a folder"]),
+    (["pretrain", "--out", "{dir}"], ["--out", "is a folder"]),
+    (["train", "grasp", "--grasps", "0"], ["--grasps", "positive"]),
+    (["train", "grasp", "--grasps", "-5"], ["--grasps", "positive"]),
+    (["train", "grasp", "--seed", "-1"], ["--seed", "≥ 0"]),
+    (["train", "grasp", "--checkpoint-every", "-1"], ["--checkpoint-every", "≥ 0"]),
+    (["train", "grasp", "--objects", "0"], ["--objects", "positive"]),
+    (["train", "grasp", "--run-dir", "{file}"], ["--run-dir", "is a file"]),
+    (["train", "push", "--pushes", "0"], ["--pushes", "positive"]),
+    (["train", "push", "--max-episodes", "0"], ["--max-episodes", "positive"]),
+    (["train", "push", "--threshold", "1.5"], ["--threshold", "[0, 1]"]),
+    (["train", "push", "--seed", "-3"], ["--seed", "≥ 0"]),
+    (["train", "push", "--out", "{file}/p.safetensors"], ["--out", "is a file, not a folder"]),
+    (["train-vpg", "--steps", "0"], ["--steps", "positive"]),
+    (["vpg-train", "--steps", "0"], ["--steps", "positive"]),
+    (["train-vpg", "--seed", "-1"], ["--seed", "≥ 0"]),
+    (["train-vpg", "--out", "{dir}"], ["--out", "is a folder"]),
+    (["train-vpg", "--run-dir", "{file}"], ["--run-dir", "is a file"]),
+    (["pipeline", "--episodes", "0"], ["--episodes", "positive"]),
+    (["pipeline", "--epochs", "0"], ["--epochs", "positive"]),
+    (["pipeline", "--grasps", "0"], ["--grasps", "positive"]),
+    (["pipeline", "--pushes", "-1"], ["--pushes", "≥ 0"]),
+    (["pipeline", "--out-dir", "{file}"], ["--out-dir", "is a file"]),
+    (["pipeline", "--data", "{file}/d.npz"], ["--data", "is a file, not a folder"]),
+])
+def test_training_commands_refuse_bad_values_before_any_work(argv, words, tmp_path, capsys,
+                                                            monkeypatch, no_training):
+    """Budgets, seeds and output paths of collect, pretrain, train grasp|push, train-vpg and
+    pipeline: one line on stderr naming the flag, exit 2, nothing created."""
+    (tmp_path / "a_file").write_text("x")
+    (tmp_path / "a_dir").mkdir()
+    argv = [a.replace("{file}", str(tmp_path / "a_file")).replace("{dir}", str(tmp_path / "a_dir"))
+            for a in argv]
+    before = listing(tmp_path)
+    monkeypatch.chdir(tmp_path)  # the default outputs (data/, runs/) would land here
+    assert main([*argv, "--quiet"] if argv[0] != "pipeline" else argv) == 2
+    line = one_line(capsys)
+    for word in words:
+        assert word in line, line
+    assert listing(tmp_path) == before
+
+
+def test_training_commands_accept_their_defaults(tmp_path, monkeypatch):
+    """The checks refuse only bad input: each command's defaults reach its training stage."""
+    import importlib
+
+    reached = []
+    for target in TRAINERS.values():
+        module, name = target.split(":")
+        monkeypatch.setattr(importlib.import_module(module), name,
+                            lambda *a, _name=name, **k: reached.append(_name) or 1 / 0)
+    monkeypatch.chdir(tmp_path)
+    for argv in (["collect"], ["pretrain"], ["train", "grasp"], ["train", "push"],
+                 ["train-vpg"], ["pipeline"]):
+        with pytest.raises(ZeroDivisionError):
+            main(argv)
+    assert reached == [t.split(":")[1] for t in TRAINERS.values()]
+    assert listing(tmp_path) == []
+
+
+def _subparsers(parser):
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action.choices
+    return {}
+
+
+def test_every_training_option_has_a_help_string():
+    from pushgrasp.cli import build_parser
+
+    commands = _subparsers(build_parser())
+    parsers = {name: commands[name] for name in ("collect", "pretrain", "pipeline", "train-vpg")}
+    parsers.update({f"train {stage}": p for stage, p in _subparsers(commands["train"]).items()})
+    assert set(parsers) == {"collect", "pretrain", "pipeline", "train-vpg", "train grasp",
+                            "train push"}
+    for name, parser in parsers.items():
+        bare = [a.option_strings[-1] for a in parser._actions if not (a.help or "").strip()]
+        assert not bare, f"{name}: {bare} have no help"
+
+
 def test_process_refuses_nan_workspace_without_mujoco_log(tmp_path):
     """As a user runs it: exit 2, one line, no traceback, nothing in the working folder."""
     r = subprocess.run([sys.executable, "-m", "pushgrasp.cli", "evaluate", "--episodes", "1",

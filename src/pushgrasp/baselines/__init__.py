@@ -1,1 +1,4 @@
-"""Baselines trained and evaluated in this simulator (VPG, Zeng et al. 2018) and their commands."""
+"""Baselines trained and evaluated in this simulator (VPG, Zeng et al. 2018).
+
+Their commands (train-vpg, table, latency) are in pushgrasp.cli.baselines.
+"""

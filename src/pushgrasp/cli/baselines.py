@@ -1,22 +1,20 @@
-"""CLI commands of the baselines and the results table, added to ``pushgrasp``'s subparsers:
+"""Commands of the baselines and the results table:
 
     pushgrasp train-vpg --variant vpg|vpg-grasp-only [--steps 2500] [--out ...] [--resume] [--ship]
     pushgrasp table [--episodes 100] [--suite pile|dense|packed|challenging|PATH] [--workers 2] [--out results/table]
     pushgrasp latency [--decisions 30]    decision time per action, VPG vs the full system
 
-Bad input raises ValueError / ConfigError with a one-line message (the CLI prints it).
+Output paths, seeds and budgets are checked before any work (pushgrasp.cli.preflight); other
+bad input raises ValueError / ConfigError with a one-line message (the CLI prints it).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
-import shlex
 import shutil
-import sys
 
-
-def _command_line() -> str:
-    return "pushgrasp " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+from pushgrasp.cli.common import check_outputs, command_line, family_option, set_option
 
 
 def cmd_train_vpg(args) -> int:
@@ -33,7 +31,9 @@ def cmd_train_vpg(args) -> int:
     cfg = overrides.apply(cfg, args.set).validate()
     run_dir = args.run_dir or f"runs/{args.variant}"
     out = args.out or f"{run_dir}/{args.variant}.safetensors"
-    card = run_vpg_training(cfg, out, run_dir, resume=args.resume, command=_command_line(),
+    check_outputs(argparse.Namespace(run_dir=run_dir, out=out),  # the defaults, if not given
+                  (("run_dir", "dir"), ("out", "file")))
+    card = run_vpg_training(cfg, out, run_dir, resume=args.resume, command=command_line(),
                             progress=not args.quiet)
     m = card["metrics"]["training"]
     print(f"wrote {out}: {m['steps']} actions in {m['wall_s']:.0f} s, {m['train_grasps']} grasps "
@@ -59,7 +59,7 @@ def cmd_table(args) -> int:
         raise ValueError(f"--objects must be positive, got {args.objects}")
     rows = args.rows.split(",") if args.rows else None
     result = make_table(args.episodes, suite=args.suite, workers=args.workers, out=args.out,
-                        objects=args.objects, rows=rows, command=_command_line(),
+                        objects=args.objects, rows=rows, command=command_line(),
                         progress=not args.quiet, cards=args.cards, resume=args.resume)
     print(result["markdown"])
     print(f"wrote {', '.join(result['files'])}")
@@ -86,27 +86,34 @@ def add_commands(subparsers) -> None:
     d = VPGTrainConfig()
     s = subparsers.add_parser("train-vpg", aliases=["vpg-train"],
                               help="train the VPG baseline (Zeng et al. 2018) in this simulator")
-    s.add_argument("--variant", choices=VARIANTS, default="vpg")
-    s.add_argument("--steps", type=int, default=d.steps, help="environment actions (budget)")
+    s.add_argument("--variant", choices=VARIANTS, default="vpg",
+                   help="vpg (grasps and pushes) or vpg-grasp-only")
+    s.add_argument("--steps", type=int, default=d.steps,
+                   help="environment actions (the budget), positive")
     s.add_argument("--objects", type=int, default=d.num_objects, help="blocks per training scene")
-    s.add_argument("--seed-start", type=int, default=d.seed_start)
-    from pushgrasp.train.commands import family_option
-
+    s.add_argument("--seed-start", type=int, default=d.seed_start,
+                   help="scene seed of the first training episode (a training seed, below the "
+                        "test seeds)")
     family_option(s, d.scene_family)
     s.add_argument("--optimizer", choices=["adam", "sgd"], default=d.optimizer,
                    help="adam (default) or sgd (VPG's, momentum 0.9; use with --lr 1e-4)")
-    s.add_argument("--lr", type=float, default=d.lr)
-    s.add_argument("--seed", type=int, default=d.seed)
-    s.add_argument("--threads", type=int, default=d.threads)
-    s.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every)
-    s.add_argument("--run-dir", help="TensorBoard logs + checkpoints (default runs/VARIANT)")
-    s.add_argument("--out", help="weights file (default RUN_DIR/VARIANT.safetensors)")
+    s.add_argument("--lr", type=float, default=d.lr, help="learning rate, positive")
+    s.add_argument("--seed", type=int, default=d.seed,
+                   help="seed of the networks and the exploration, ≥ 0")
+    s.add_argument("--threads", type=int, default=d.threads,
+                   help="torch threads (0: as many as torch picks)")
+    s.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every,
+                   help="actions between checkpoints; 0: only at the end")
+    s.add_argument("--run-dir", metavar="FOLDER",
+                   help="folder for the TensorBoard logs and checkpoints, created if needed "
+                        "(default runs/VARIANT); checked before training starts")
+    s.add_argument("--out", metavar="FILE.safetensors",
+                   help="weights file to write, with its model card beside it (default "
+                        "RUN_DIR/VARIANT.safetensors); checked before training starts")
     s.add_argument("--resume", action="store_true", help="continue from the run-dir checkpoint")
     s.add_argument("--ship", action="store_true",
                    help="also copy weights + card into the package's shipped weights")
-    s.add_argument("--quiet", action="store_true")
-    from pushgrasp.train.commands import set_option
-
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
     set_option(s, d)
     s.set_defaults(func=cmd_train_vpg)
 

@@ -1,11 +1,13 @@
-"""CLI commands of the training stages, added to ``pushgrasp``'s argparse subparsers:
+"""Commands of the training stages:
 
     pushgrasp collect  [--episodes 150] [--workers 2] [--out data/oracle.npz]
     pushgrasp pretrain [--data data/oracle.npz] [--epochs 8] [--out runs/pretrain/pretrained.safetensors]
     pushgrasp train grasp [--init PRETRAINED] [--grasps 2500] [--out ...] [--resume]
+    pushgrasp train push [--grasp-weights GRASP] [--pushes 400] [--out ...] [--resume]
     pushgrasp pipeline [--pushes 400]  collect → pretrain → train grasp (→ push) from scratch, timed
 
-Bad input raises ValueError / ConfigError with a one-line message (the CLI prints it).
+Output paths, seeds and budgets are checked before any work (pushgrasp.cli.preflight); other
+bad input raises ValueError / ConfigError with a one-line message (the CLI prints it).
 """
 
 from __future__ import annotations
@@ -13,18 +15,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import shlex
-import sys
 import time
 from pathlib import Path
 
 from pushgrasp import overrides
+from pushgrasp.cli.common import command_line, family_option, set_option
 
 DEFAULT_DATA = "data/oracle.npz"
-
-
-def _command_line() -> str:
-    return "pushgrasp " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
 def cmd_collect(args) -> int:
@@ -46,7 +43,7 @@ def cmd_pretrain(args) -> int:
     cfg = PretrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          seed=args.seed, threads=args.threads)
     cfg = overrides.apply(cfg, args.set)
-    card = run_pretrain(args.data, args.out, cfg, run_dir=args.run_dir, command=_command_line(),
+    card = run_pretrain(args.data, args.out, cfg, run_dir=args.run_dir, command=command_line(),
                         progress=not args.quiet, resume=args.resume)
     print(f"wrote {args.out} ({card['wall_s']:.0f} s); held-out: "
           + json.dumps({k: round(v, 4) for k, v in (card["metrics"]["heldout"] or {}).items()}))
@@ -67,7 +64,7 @@ def cmd_train(args) -> int:
     cfg = overrides.apply(cfg, args.set)
     init = args.init or str(shipped("pretrained"))
     card = run_grasp_rl(init, args.out, cfg, args.run_dir, args.data, resume=args.resume,
-                        command=_command_line(), progress=not args.quiet)
+                        command=command_line(), progress=not args.quiet)
     m = card["metrics"]["training"]
     print(f"wrote {args.out}: {m['grasps']} grasps in {m['wall_s']:.0f} s, training grasp "
           f"success {m['train_grasp_success']:.3f} (last 100: {m['train_grasp_success_last100']})")
@@ -91,7 +88,7 @@ def cmd_train_push(args) -> int:
     cfg = overrides.apply(cfg, args.set)
     out, run_dir = args.out, args.run_dir
     grasp = args.grasp_weights or str(shipped("grasp"))
-    card = run_push_rl(grasp, out, cfg, run_dir, resume=args.resume, command=_command_line(),
+    card = run_push_rl(grasp, out, cfg, run_dir, resume=args.resume, command=command_line(),
                        progress=not args.quiet)
     m = card["metrics"]["training"]
     print(f"wrote {out}: {m['pushes']} pushes over {m['episodes']} episodes in "
@@ -139,7 +136,7 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    cmd = _command_line()
+    cmd = command_line()
     times = {}
     t0 = time.perf_counter()
     meta = collect(CollectConfig(episodes=episodes, workers=workers, oracle=oracle,
@@ -202,25 +199,16 @@ def cmd_pipeline(args) -> int:
     return 0
 
 
-def family_option(parser, default: str) -> None:
-    from pushgrasp.config import SCENE_FAMILIES
-
-    parser.add_argument("--family", choices=SCENE_FAMILIES, default=default,
-                        help="scene family of the training scenes (default %(default)s)")
-
-
-def set_option(parser, config) -> None:
-    """--set KEY=VALUE for every field of the stage's config (overrides.py)."""
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help=overrides.help_text(config))
-
-
 def _common_train_options(s, seed, threads, out, run_dir, unit, every, objects) -> None:
-    s.add_argument("--seed", type=int, default=seed, help="seed of the networks and the noise")
-    s.add_argument("--threads", type=int, default=threads, help="torch threads")
-    s.add_argument("--out", default=out, help="weights file to write (with its model card)")
-    s.add_argument("--run-dir", default=run_dir,
-                   help="TensorBoard logs and checkpoints of this run")
+    s.add_argument("--seed", type=int, default=seed,
+                   help="seed of the networks and the exploration noise, ≥ 0")
+    s.add_argument("--threads", type=int, default=threads, help="torch threads (0: as many as torch picks)")
+    s.add_argument("--out", default=out, metavar="FILE.safetensors",
+                   help="weights file to write, with its model card beside it (.json); checked "
+                        "before training starts")
+    s.add_argument("--run-dir", default=run_dir, metavar="FOLDER",
+                   help="folder for this run's TensorBoard logs and checkpoints, created if "
+                        "needed; checked before training starts")
     s.add_argument("--resume", action="store_true",
                    help="continue from the newest complete checkpoint in the run dir")
     s.add_argument("--checkpoint-every", type=int, default=None,
@@ -240,32 +228,44 @@ def add_commands(subparsers) -> None:
 
     s = subparsers.add_parser("collect", help="run the oracle in training scenes; keep its "
                                               "successful grasps as a dataset")
-    s.add_argument("--episodes", type=int, default=c.episodes)
-    s.add_argument("--workers", type=int, default=c.workers)
-    s.add_argument("--seed-start", type=int, default=c.seed_start)
+    s.add_argument("--episodes", type=int, default=c.episodes,
+                   help="oracle episodes to run, positive")
+    s.add_argument("--workers", type=int, default=c.workers, help="worker processes")
+    s.add_argument("--seed-start", type=int, default=c.seed_start,
+                   help="scene seed of the first episode (episode i uses SEED_START + i; all "
+                        "must be training seeds, below the test seeds)")
     family_option(s, c.scene_family)
     s.add_argument("--oracle", choices=["oracle-free", "oracle"], default=c.oracle,
                    help="labelling oracle: free sides (ours) or the paper's (default %(default)s)")
-    s.add_argument("--out", default=DEFAULT_DATA)
+    s.add_argument("--out", default=DEFAULT_DATA, metavar="FILE.npz",
+                   help="dataset file to write (finished episodes are kept in OUT.parts/ until "
+                        "it is); checked before any episode runs")
     s.add_argument("--resume", action="store_true",
                    help="keep the episodes an interrupted run already saved")
-    s.add_argument("--quiet", action="store_true")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
     set_option(s, c)
     s.set_defaults(func=cmd_collect)
 
     s = subparsers.add_parser("pretrain", help="supervised pretraining of the grasp networks "
                                                "on the oracle dataset")
-    s.add_argument("--data", default=DEFAULT_DATA)
-    s.add_argument("--epochs", type=int, default=p.epochs)
-    s.add_argument("--batch-size", type=int, default=p.batch_size)
-    s.add_argument("--lr", type=float, default=p.lr)
-    s.add_argument("--seed", type=int, default=p.seed)
-    s.add_argument("--threads", type=int, default=p.threads)
-    s.add_argument("--out", default="runs/pretrain/pretrained.safetensors")
-    s.add_argument("--run-dir", default="runs/pretrain")
+    s.add_argument("--data", default=DEFAULT_DATA, metavar="FILE.npz",
+                   help="oracle dataset to learn from (written by `pushgrasp collect`)")
+    s.add_argument("--epochs", type=int, default=p.epochs, help="passes over the dataset")
+    s.add_argument("--batch-size", type=int, default=p.batch_size, help="examples per step")
+    s.add_argument("--lr", type=float, default=p.lr, help="Adam learning rate")
+    s.add_argument("--seed", type=int, default=p.seed,
+                   help="seed of the networks and the batch order, ≥ 0")
+    s.add_argument("--threads", type=int, default=p.threads, help="torch threads (0: as many as torch picks)")
+    s.add_argument("--out", default="runs/pretrain/pretrained.safetensors",
+                   metavar="FILE.safetensors",
+                   help="weights file to write, with its model card beside it (.json); checked "
+                        "before training starts")
+    s.add_argument("--run-dir", default="runs/pretrain", metavar="FOLDER",
+                   help="folder for the TensorBoard logs and the checkpoint, created if needed; "
+                        "checked before training starts")
     s.add_argument("--resume", action="store_true", help="continue from the run-dir checkpoint "
                                                          "(written after every epoch)")
-    s.add_argument("--quiet", action="store_true")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
     set_option(s, p)
     s.set_defaults(func=cmd_pretrain)
 
@@ -279,7 +279,8 @@ def add_commands(subparsers) -> None:
     s.add_argument("--init", default=None, help="GraspNets weights to start from "
                                                 "(default: the shipped pretrained weights)")
     s.add_argument("--data", default=DEFAULT_DATA, help="oracle dataset for the BC term")
-    s.add_argument("--grasps", type=int, default=g.grasps, help="grasp attempts to train on")
+    s.add_argument("--grasps", type=int, default=g.grasps,
+                   help="grasp attempts to train on (the budget), positive")
     s.add_argument("--bc-weight", type=float, default=g.bc_weight,
                    help="weight of the oracle-data term of the position branch")
     s.add_argument("--explore-clearance", action=argparse.BooleanOptionalAction,
@@ -297,8 +298,10 @@ def add_commands(subparsers) -> None:
     s.add_argument("--grasp-weights", default=None, help="the frozen grasp agent "
                                                          "(default: the shipped grasp weights)")
     s.add_argument("--pushes", type=int, default=None,
-                   help=f"push transitions to learn from (default {u.pushes})")
-    s.add_argument("--threshold", type=float, default=u.threshold, help="the gate's τ")
+                   help=f"push transitions to learn from (the budget), positive (default "
+                        f"{u.pushes})")
+    s.add_argument("--threshold", type=float, default=u.threshold,
+                   help="the gate's τ, in [0, 1]")
     s.add_argument("--train-grasp", action="store_true",
                    help="unfreeze the grasp agent's angle branch (co-training)")
     s.add_argument("--max-episodes", type=int, default=None,
@@ -311,15 +314,22 @@ def add_commands(subparsers) -> None:
 
     s = subparsers.add_parser("pipeline", help="collect → pretrain → train grasp from scratch, "
                                                "timed; writes weights and model cards")
-    s.add_argument("--out-dir", default="runs/pipeline")
-    s.add_argument("--data", default=DEFAULT_DATA)
-    s.add_argument("--episodes", type=int, default=c.episodes)
-    s.add_argument("--workers", type=int, default=2)
-    s.add_argument("--epochs", type=int, default=p.epochs)
-    s.add_argument("--grasps", type=int, default=g.grasps)
+    s.add_argument("--out-dir", default="runs/pipeline", metavar="FOLDER",
+                   help="folder for the weights, model cards, pipeline.json and each stage's "
+                        "logs/; checked before the collection starts")
+    s.add_argument("--data", default=DEFAULT_DATA, metavar="FILE.npz",
+                   help="oracle dataset the collection writes and pretraining reads")
+    s.add_argument("--episodes", type=int, default=c.episodes,
+                   help="oracle episodes of the collection, positive")
+    s.add_argument("--workers", type=int, default=2,
+                   help="worker processes of the collection (and of --eval-episodes)")
+    s.add_argument("--epochs", type=int, default=p.epochs,
+                   help="pretraining passes over the dataset, positive")
+    s.add_argument("--grasps", type=int, default=g.grasps,
+                   help="grasp attempts of grasp RL, positive")
     s.add_argument("--eval-episodes", type=int, default=0,
                    help="also evaluate both policies on this many test seeds")
-    s.add_argument("--quiet", action="store_true")
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.add_argument("--pushes", type=int, default=0,
                    help="also train the push agent on this many pushes (e.g. 400)")
     s.add_argument("--push-episodes", type=int, default=None,
@@ -339,22 +349,3 @@ def add_commands(subparsers) -> None:
                         "depth camera projected into it, or that with noise")
     s.set_defaults(func=cmd_pipeline)
 
-
-def main(argv=None) -> int:
-    """``python -m pushgrasp.train.commands <command>`` — the same commands without the main CLI."""
-    import argparse
-
-    from pushgrasp.config import ConfigError
-
-    parser = argparse.ArgumentParser(prog="python -m pushgrasp.train.commands")
-    add_commands(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except (ValueError, ConfigError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,0 +1,54 @@
+"""Commands about the simulator itself:
+
+    pushgrasp scenes     top views of one scene family at a few seeds (for the README)
+    pushgrasp benchmark  simulator speed for several block counts
+"""
+
+from __future__ import annotations
+
+from pushgrasp.cli.common import _check_objects, _parse_floats, _parse_ints
+from pushgrasp.config import ConfigError
+
+
+def cmd_scenes(args) -> int:
+    """Top views of one scene family at a few seeds, for the README."""
+    from pushgrasp import viz
+
+    seeds = [int(s) for s in _parse_floats(args.seeds, "--seeds")]
+    print(viz.family_strip(args.family, seeds, args.out))
+    return 0
+
+
+def cmd_benchmark(args) -> int:
+    from pushgrasp import benchmark
+    from pushgrasp.evaluate import write_json
+
+    counts = tuple(_parse_ints(args.objects, "--objects"))
+    for c in counts:
+        _check_objects(c)
+    if args.repeats <= 0:
+        raise ConfigError(f"--repeats must be positive, got {args.repeats}")
+    result = benchmark.run(counts, repeats=args.repeats)
+    for row in result["scaling"]:
+        print(f"{row['num_objects']:3d} blocks: heightmap {row['ms_per_heightmap']:.2f} ms, "
+              f"grasp {row['ms_per_grasp']:.1f} ms, push {row['ms_per_push']:.1f} ms, "
+              f"reset {row['s_per_reset']:.3f} s")
+    if args.out:
+        write_json(result, args.out)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def add_commands(sub) -> None:
+    p = sub.add_parser("scenes", help="pictures of a scene family: top views of a few seeds")
+    p.add_argument("--family", required=True, choices=("pile", "dense", "packed", "mixture"))
+    p.add_argument("--seeds", default="1000000,1000001,1000002,1000003",
+                   help="comma-separated scene seeds (default: the first four test seeds)")
+    p.add_argument("--out", required=True, help="PNG file")
+    p.set_defaults(func=cmd_scenes)
+
+    p = sub.add_parser("benchmark", help="simulator speed for several block counts")
+    p.add_argument("--objects", default="10,25,50", help="comma-separated block counts")
+    p.add_argument("--repeats", type=int, default=10, help="timed repeats per count")
+    p.add_argument("--out", metavar="FILE.json", help="strict JSON file of the measurements")
+    p.set_defaults(func=cmd_benchmark)
