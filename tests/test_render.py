@@ -60,9 +60,13 @@ def test_render_shows_the_last_action_and_nothing_after_reset(env):
     assert np.array_equal(env.render(), env.color_view())
 
 
-def test_render_without_render_mode_warns():
+def test_render_without_render_mode_warns_and_returns_none_as_in_gymnasium():
     e = ClutterEnv(num_objects=1)
     e.reset(seed=0)
-    with pytest.warns(DeprecationWarning, match="render_mode=None will return None"):
-        e.render()
-    assert e.color_view().shape == (100, 100, 3)
+    with pytest.warns(UserWarning, match="without a render mode"):
+        assert e.render() is None
+    e.step({"primitive": 1, "pixel": np.array([10.0, 10.0]), "angle": np.array([0.0])})
+    with pytest.warns(UserWarning, match="render_mode='rgb_array'"):
+        assert e.render() is None
+    assert e.color_view().shape == (100, 100, 3)  # the plain view, whatever the render_mode
+    e.close()

@@ -250,15 +250,16 @@ class ClutterEnv(gym.Env):
         action's gripper drawn on it (:func:`draw_gripper`: the two finger footprints of a
         grasp, the arrow of a push; nothing right after reset).
 
-        With ``render_mode=None`` Gymnasium envs return None. Until the project's own callers
-        (``demo``, ``explain``) have moved to :meth:`color_view`, this still returns the plain
-        view, with a DeprecationWarning.
+        With ``render_mode=None`` (the default), as in Gymnasium: a warning through
+        ``gymnasium.logger.warn`` and None. :meth:`color_view` gives the plain view whatever the
+        render_mode.
         """
         if self.render_mode is None:
-            warnings.warn("ClutterEnv.render() with render_mode=None will return None, as in "
-                          "Gymnasium: pass render_mode='rgb_array', or call color_view()",
-                          DeprecationWarning, stacklevel=2)
-            return self.color_view()
+            gym.logger.warn("ClutterEnv.render() was called without a render mode, so it returns "
+                            "None: build the env with render_mode='rgb_array' (e.g. gym.make("
+                            "..., render_mode='rgb_array')), or call color_view()",
+                            stacklevel=2)
+            return None
         image = self.color_view()
         last = getattr(self, "_last_action", None)
         if last is not None:
