@@ -215,9 +215,9 @@ def test_collect_resumes_from_saved_episodes_without_replaying_them(tmp_path, mo
     C._save_part(parts, 0, C.collect_episode(0))
     real = C.collect_episode
 
-    def only_new(seed, env=None):
+    def only_new(seed, env=None, **kw):
         assert seed != 0, "episode 0 was replayed"
-        return real(seed, env)
+        return real(seed, env, **kw)
 
     monkeypatch.setattr(C, "collect_episode", only_new)
     C.collect(cfg, str(out), progress=False, resume=True)
@@ -256,3 +256,20 @@ def test_pretraining_killed_after_an_epoch_resumes_to_the_uninterrupted_result(t
     assert metrics["steps"] == 4 and [h["epoch"] for h in metrics["history"]] == [1, 2]
     for a, b in zip(whole.parameters(), resumed.parameters()):
         assert torch.allclose(a, b, atol=1e-6)
+
+
+def test_collection_runs_on_the_shared_executors_with_the_same_dataset_everywhere(tmp_path):
+    from pushgrasp.train.collect import CollectConfig, collect
+
+    data = {}
+    for executor, workers in (("inprocess", 1), ("processes", 2)):
+        out = str(tmp_path / f"{executor}.npz")
+        collect(CollectConfig(episodes=2, workers=workers, num_objects=3, executor=executor),
+                out, progress=False)
+        with np.load(out, allow_pickle=False) as z:
+            data[executor] = {k: z[k] for k in ("heightmap", "pixel", "yaw", "seed")}
+    assert len(data["inprocess"]["pixel"]) > 0
+    for k, v in data["inprocess"].items():
+        assert np.array_equal(v, data["processes"][k]), k
+    with pytest.raises(ConfigError, match="executor must be auto or one of"):
+        CollectConfig(executor="threads").validate()

@@ -122,6 +122,14 @@ _SPECS = [
                "clear", "pushgrasp.agents.system:build",
                weights={"weights": ("push",), "grasp_weights": ("grasp_for_push", "grasp")},
                options=("threshold", *GRASP_OPTIONS), uses_sim=True, grid=True),
+    PolicySpec("grasp-camera", "the grasp agent trained on the noisy simulated depth camera "
+               "(pipeline --camera projected-noisy; never pushes)", "pushgrasp.agents.grasp:build",
+               weights={"weights": ("grasp-camera",)}, options=GRASP_OPTIONS,
+               fixed={"name": "grasp-camera"}, uses_sim=True, grid=True),
+    PolicySpec("full-camera", "the full system trained on the noisy simulated depth camera: for "
+               "heightmaps projected from a real one", "pushgrasp.agents.system:build",
+               weights={"weights": ("push-camera",), "grasp_weights": ("grasp-camera",)},
+               options=("threshold", *GRASP_OPTIONS), uses_sim=True, grid=True),
     PolicySpec("vpg", "VPG baseline (push and grasp Q maps over 16 rotations)",
                "pushgrasp.agents.vpg:build", weights={"weights": ("vpg",)}, options=VPG_OPTIONS,
                fixed={"name": "vpg"}, grid=True),

@@ -12,6 +12,7 @@ from pathlib import Path
 EXECUTORS = ("inprocess", "processes", "ray")
 RAY_EXTRA_HINT = "pip install 'pushgrasp[ray]'"
 CRASH_EXIT_CODE = 70
+JOBS = ("evaluate", "collect")
 
 
 class ExecutorError(RuntimeError):
@@ -38,8 +39,13 @@ class EpisodeTask:
     scenes: dict = field(default_factory=dict)
     """{seed: arrangement (pushgrasp.scenes format)}: those seeds place the given blocks
     instead of dropping a random pile (the challenging suite)."""
+    job: str = "evaluate"
+    """What a worker does with each seed: "evaluate" (an episode.EpisodeRecord) or "collect"
+    (the policy's successful grasps as training data: train.collect.collect_episode)."""
 
     def __post_init__(self):
+        if self.job not in JOBS:
+            raise ValueError(f"unknown job {self.job!r}; choose from {', '.join(JOBS)}")
         from pushgrasp.agents.registry import spec
 
         s = spec(self.policy_name)  # a bad option or grid fails here, not in every episode
@@ -128,6 +134,10 @@ class EpisodeWorker:
         from pushgrasp.scenes import episode_setup
 
         self._inject_faults(seed)
+        if self.task.job == "collect":
+            from pushgrasp.train.collect import collect_episode
+
+            return collect_episode(seed, env=self.env, oracle=self.policy)
         scene = self.task.scenes.get(seed)
         if scene is None:
             return run_episode(self.env, self.policy, seed)

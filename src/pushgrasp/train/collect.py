@@ -23,10 +23,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import multiprocessing as mp
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +48,9 @@ class CollectConfig:
     """Scene family of the collection scenes (config.SCENE_FAMILIES)."""
     camera: str = "exact"
     """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
+    executor: str = "auto"
+    """Where the episodes run (executors.EXECUTORS: inprocess, processes, ray); "auto" is one
+    process for one worker, else local processes (``--set executor=ray`` scales out)."""
 
     def sim(self) -> SimConfig:
         return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
@@ -64,6 +65,11 @@ class CollectConfig:
                 f"in the training range [{TRAIN_SEED_START}, {TEST_SEED_START})")
         if self.workers <= 0:
             raise ConfigError(f"workers must be positive, got {self.workers}")
+        from pushgrasp.executors import EXECUTORS
+
+        if self.executor != "auto" and self.executor not in EXECUTORS:
+            raise ConfigError(f"executor must be auto or one of {', '.join(EXECUTORS)}, "
+                              f"got {self.executor!r}")
         if self.oracle not in ("oracle", "oracle-free"):
             raise ConfigError(f"oracle must be 'oracle' or 'oracle-free', got {self.oracle!r}")
         self.sim()
@@ -80,32 +86,29 @@ def _init(cfg: CollectConfig) -> None:
     _ENV["oracle"] = cfg.oracle
 
 
-def collect_episode(seed: int, env=None, oracle_name: str | None = None):
-    """One oracle episode → (heightmaps, pixels, yaws, attempts, successes)."""
+def collect_episode(seed: int, env=None, oracle_name: str | None = None, oracle=None):
+    """One oracle episode → (heightmaps, pixels, yaws, attempts, successes): the heightmap
+    before each successful grasp, with its pixel and yaw (played by episode.run_episode)."""
     from pushgrasp.agents import make_policy
+    from pushgrasp.episode import run_episode
 
     env = env or _ENV["env"]
-    oracle = make_policy(oracle_name or _ENV.get("oracle", "oracle-free"))
-    obs, info = env.reset(seed=int(seed))
+    if oracle is None:
+        oracle = make_policy(oracle_name or _ENV.get("oracle", "oracle-free"), sim=env.sim_cfg)
     hms, pix, yaws = [], [], []
-    attempts = successes = 0
-    done = not info["blocks"]["ids"].size
-    while not done:
-        action = oracle.act(obs, info)
-        hm = obs["heightmap"]
-        obs, _, term, trunc, info = env.step(action)
-        attempts += 1
+    seen = {}
+
+    def before(obs, info):
+        seen["heightmap"] = obs["heightmap"]
+
+    def after(obs, action, info):
         if info["grasp_success"]:
-            successes += 1
-            hms.append(hm)
+            hms.append(seen["heightmap"])
             pix.append(np.rint(action["pixel"]).astype(np.int16))
             yaws.append(float(action["angle"][0]))
-        done = term or trunc
-    return hms, pix, yaws, attempts, successes
 
-
-def _worker(seed: int):
-    return seed, collect_episode(seed)
+    record = run_episode(env, oracle, int(seed), on_step=after, before_step=before)
+    return hms, pix, yaws, record.actions, len(hms)
 
 
 def _part_path(parts: str, seed: int) -> str:
@@ -157,20 +160,30 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
     todo = [s for s in seeds if s not in results]
     bar = tqdm(total=len(seeds), initial=len(results), desc="collect oracle", unit="ep",
                disable=not progress)
-    if cfg.workers == 1:
-        _init(cfg)
-        for s in todo:
-            results[s] = collect_episode(s)
-            _save_part(parts, s, results[s])
+    if todo:
+        from pushgrasp.executors import EpisodeTask, make_executor
+
+        task = EpisodeTask(cfg.oracle, env_kwargs={"sim": cfg.sim()}, job="collect")
+        failed = []
+
+        def done(outcome):
+            if outcome.error is not None:
+                failed.append(f"seed {outcome.seed}: {outcome.error}")
+                return
+            results[outcome.seed] = outcome.record
+            _save_part(parts, outcome.seed, outcome.record)
             bar.update()
-    elif todo:
-        ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(cfg.workers, mp_context=ctx, initializer=_init,
-                                 initargs=(cfg,)) as pool:
-            for s, r in pool.map(_worker, todo):
-                results[s] = r
-                _save_part(parts, s, r)
-                bar.update()
+
+        executor = make_executor(None if cfg.executor == "auto" else cfg.executor,
+                                 workers=cfg.workers)
+        try:
+            executor.run(task, todo, on_done=done)
+        finally:
+            executor.close()
+        if failed:
+            bar.close()
+            raise RuntimeError(f"{len(failed)} collection episode(s) failed (the others are "
+                               f"kept: --resume collects only these): {failed[0]}")
     bar.close()
     hms, pix, yaws, sds = [], [], [], []
     attempts = successes = 0
