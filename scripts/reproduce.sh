@@ -34,14 +34,11 @@ for suite in pile packed; do
   "$PG" sweep --thresholds 0.5,0.6,0.7,0.8,0.9 --episodes "$SWEEP_EP" --workers "$W" \
     --family "$suite" --out "results/sweep-$suite"
 done
-# learning curves need the training logs of a pipeline run (RUN=its --out-dir)
-RUN=${RUN:-runs/pipeline-v3b}
-if [[ -d "$RUN/logs/grasp" ]]; then
-  "$PG" curves --eval pretrained=results/table-pile/rows/pretrained.json \
-    --eval grasp=results/table-pile/rows/grasp.json \
-    --run "$RUN/logs/grasp" --out docs/fig3ab_grasp_training.png \
-    --push-run "$RUN/logs/push" --push-out docs/fig3c_push_training.png
-fi
+# learning curves of the shipped agents, from their training logs exported to results/training/
+"$PG" curves --eval pretrained=results/table-pile/rows/pretrained.json \
+  --eval grasp=results/table-pile/rows/grasp.json \
+  --run results/training/grasp_rl_v3b.json --out docs/fig3ab_grasp_training.png \
+  --push-run results/training/push_rl_v4_history.json --push-out docs/fig3c_push_training.png
 "$PG" benchmark --out results/benchmark.json
 "$PG" latency --decisions 30 --out results/latency.json
 for f in pile dense packed; do

@@ -212,11 +212,15 @@ def cmd_curves(args) -> int:
         with open(file) as f:
             data = json.load(f)
         evaluations[name] = data.get("row", data)  # a table row file (OUT/rows/KEY.json) too
-    if args.run and not os.path.isdir(args.run):
-        raise FileNotFoundError(f"run directory {args.run!r} does not exist")
+    if args.run and not (os.path.isdir(args.run) or os.path.isfile(args.run)):
+        raise ConfigError(f"--run {args.run!r}: no such run directory or scalar export")
     path = viz.plot_learning_curves(evaluations, args.run, args.out)
     if args.push_run:
-        with open(os.path.join(args.push_run, "history.json")) as f:
+        history = (args.push_run if os.path.isfile(args.push_run)
+                   else os.path.join(args.push_run, "history.json"))
+        if not os.path.isfile(history):
+            raise ConfigError(f"--push-run {args.push_run!r}: no history.json there")
+        with open(history) as f:
             viz.plot_push_curve(json.load(f), args.push_out)
         print(f"wrote {args.push_out}")
     print(f"wrote {path}")
@@ -285,8 +289,11 @@ def add_commands(sub) -> None:
 
     p = sub.add_parser("curves", help="learning curves (Fig. 3) from evaluations and runs")
     p.add_argument("--eval", action="append", help="NAME=FILE.json of an evaluation (repeatable)")
-    p.add_argument("--run", default="runs/grasp", help="grasp RL run directory (TensorBoard)")
-    p.add_argument("--push-run", help="push RL run directory (history.json) for Fig. 3c")
+    p.add_argument("--run", default="results/training/grasp_rl_v3b.json",
+                   help="grasp RL run directory (TensorBoard), or its scalar export (the shipped "
+                        "agent's is the default)")
+    p.add_argument("--push-run", help="push RL run directory, or its history.json, for Fig. 3c "
+                                      "(the shipped agent's: results/training/push_rl_v4_history.json)")
     p.add_argument("--push-out", default="docs/fig3c_push_training.png",
                    help="picture file of Fig. 3c (with --push-run)")
     p.add_argument("--out", default="docs/fig3ab_grasp_training.png",
