@@ -74,3 +74,17 @@ def test_scalar_export_reads_back_what_tensorboard_holds(tmp_path):
     assert steps.tolist() == [1, 2, 5] and values.tolist() == [0.25, 0.5, 0.75]
     with pytest.raises(ValueError, match="no scalar 'nope'"):
         viz.read_scalars(path, "nope")
+
+
+def test_curves_draw_from_the_shipped_training_logs_on_a_fresh_clone(tmp_path):
+    from pathlib import Path
+
+    from pushgrasp.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    rows = root / "results" / "table-pile" / "rows"
+    assert main(["curves", "--eval", f"grasp={rows / 'grasp.json'}",
+                 "--run", str(root / "results/training/grasp_rl_v3b.json"),
+                 "--push-run", str(root / "results/training/push_rl_v4_history.json"),
+                 "--out", str(tmp_path / "ab.png"), "--push-out", str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "ab.png").stat().st_size > 10_000 and (tmp_path / "c.png").is_file()
