@@ -44,7 +44,7 @@ def cmd_demo(args) -> int:
     jobs = _jobs(args, 1, seed)
     env_kwargs, options = jobs.episode(seed)
     env = ClutterEnv(**env_kwargs)
-    policy = make_policy(name, **_policy_kwargs(args))
+    policy = make_policy(name, sim=env.sim_cfg, **_policy_kwargs(args))
     frames = []
     step = [0]
 
@@ -183,7 +183,7 @@ def cmd_explain(args) -> int:
     name = args.policy or _default_demo_policy()
     env_kwargs, options = _jobs(args, 1, args.seed).episode(args.seed)
     env = ClutterEnv(**env_kwargs)
-    policy = make_policy(name, **_policy_kwargs(args))
+    policy = make_policy(name, sim=env.sim_cfg, **_policy_kwargs(args))
     steps = [int(x) for x in _parse_floats(args.steps, "--steps")] if args.steps else None
     rows, info = record_episode(env, policy, args.seed, steps=None, options=options)
     if steps is None:  # default: the first push (if any), the first and a late grasp
