@@ -74,7 +74,7 @@ from pushgrasp.agents.vpg import (
     scene_changed,
 )
 from pushgrasp.config import TEST_SEED_START, ConfigError, SimConfig
-from pushgrasp.train.checkpoint import CheckpointDir, load_optimizer, restore_rng, rng_state
+from pushgrasp.train.checkpoint import CheckpointDir, load_optimizer, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, vpg_fields
 
 VARIANTS = ("vpg", "vpg-grasp-only")
@@ -235,12 +235,7 @@ class VPGTrainer:
         self.stats = {k: int(ck[f"stats.{k}"]) for k in self.stats}
         self.recent = deque((bool(x) for x in ck["recent"]), maxlen=100)
         self.recent_push = deque((bool(x) for x in ck["recent_push"]), maxlen=100)
-        self.wall_before, self.resumes = float(ck["wall_s"]), int(ck["resumes"]) + 1
-        try:
-            self.replay.load(ck.replay, ck["replay"])
-        except ValueError as err:
-            raise ValueError(f"--resume: checkpoint {ck.path.name}: {err}") from None
-        restore_rng(self.rng, ck["rng"])
+        self.wall_before, self.resumes = resume_run(ck, self.replay, self.rng)
 
     # ------------------------------------------------------------------ decisions
     @torch.no_grad()

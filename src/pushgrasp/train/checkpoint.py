@@ -140,6 +140,17 @@ def restore_rng(rng: np.random.Generator | None, state: dict) -> None:
                          f"{str(err).splitlines()[0] if str(err) else ''}") from None
 
 
+def resume_run(ck, buffer, rng: np.random.Generator | None) -> tuple[float, int]:
+    """What every trainer restores alike from checkpoint ck: its replay into buffer and the RNG
+    state; returns (wall seconds of the run so far, resumes including this one)."""
+    try:
+        buffer.load(ck.replay, ck["replay"])
+    except ValueError as err:
+        raise ValueError(f"--resume: checkpoint {ck.path.name}: {err}") from None
+    restore_rng(rng, ck["rng"])
+    return float(ck["wall_s"]), int(ck["resumes"]) + 1
+
+
 def load_optimizer(opt, state, name: str) -> None:
     """opt.load_state_dict with a one-line ValueError when the saved state does not fit."""
     try:

@@ -34,7 +34,7 @@ from torch import nn
 from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError, SimConfig
 from pushgrasp.models import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT, angle_reward, position_reward
-from pushgrasp.train.checkpoint import CheckpointDir, restore_rng, rng_state
+from pushgrasp.train.checkpoint import CheckpointDir, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, grasp_fields
 from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config, position_update
 
@@ -152,12 +152,7 @@ class GraspTrainer:
         self.step, self.episode = int(ck["step"]), int(ck["episode"])
         self.stats = {k: int(ck[f"stats.{k}"]) for k in self.stats}
         self.recent = deque((bool(x) for x in ck["recent"]), maxlen=100)
-        self.wall_before, self.resumes = float(ck["wall_s"]), int(ck["resumes"]) + 1
-        try:
-            self.buffer.load(ck.replay, ck["replay"])
-        except ValueError as err:
-            raise ValueError(f"--resume: checkpoint {ck.path.name}: {err}") from None
-        restore_rng(self.rng, ck["rng"])
+        self.wall_before, self.resumes = resume_run(ck, self.buffer, self.rng)
 
     # ------------------------------------------------------------------ updates
     def _bc_batch(self, n: int):

@@ -37,7 +37,7 @@ from torch import nn
 
 from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError, SimConfig
 from pushgrasp.rewards import push_reward
-from pushgrasp.train.checkpoint import CheckpointDir, restore_rng, rng_state
+from pushgrasp.train.checkpoint import CheckpointDir, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, push_fields
 from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config
 
@@ -188,12 +188,7 @@ class PushTrainer:
         self.td3.load_optimizer_state(ck)
         self.episode, self.pushes = int(ck["episode"]), int(ck["pushes"])
         self.history = list(ck["history"])
-        self.wall_before, self.resumes = float(ck["wall_s"]), int(ck["resumes"]) + 1
-        try:
-            self.buffer.load(ck.replay, ck["replay"])
-        except ValueError as err:
-            raise ValueError(f"--resume: checkpoint {ck.path.name}: {err}") from None
-        restore_rng(self.rng, ck["rng"])
+        self.wall_before, self.resumes = resume_run(ck, self.buffer, self.rng)
         self._saved = (self.episode, self.pushes)
 
     # ------------------------------------------------------------------ training
