@@ -52,7 +52,7 @@ def test_act_decides_as_the_env_side_policy_and_its_world_grasp_lifts_a_block(ti
     assert main(["act", *argv, "--out", str(tmp_path / "d.json")]) == 0
     decision = json.loads((tmp_path / "d.json").read_text())
     projected = heightmap_from_depth(depth, K, camera(tilt)).heightmap
-    action = make_policy("full", threshold=0.7).act({"heightmap": projected}, {})
+    action = make_policy("full-camera", threshold=0.7).act({"heightmap": projected}, {})
     assert decision["primitive"] == "grasp" and action["primitive"] == 0
     assert decision["pixel"] == [int(v) for v in np.rint(action["pixel"])]
     g = decision["grasp"]

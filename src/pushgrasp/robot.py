@@ -110,15 +110,24 @@ def _num(v):
     return None if v is None else float(v)
 
 
-def load_policy(name: str = "full", threshold: float | None = 0.7, weights=None,
+CAMERA_POLICY = "full-camera"
+"""The default of the camera path (load_policy, pushgrasp act): the full system trained on the
+noisy simulated depth camera. The issue's rule, set before any test: the exact-map agents lost
+more than 3 points of grasp success on the noisy camera, so the camera path ships agents trained
+with it (README, "On your own robot")."""
+
+
+def load_policy(name: str = CAMERA_POLICY, threshold: float | None = 0.7, weights=None,
                 workspace=DEFAULT_WORKSPACE, **kwargs) -> RobotPolicy:
-    """A shipped (or given-weights) policy ready for `decide` / `report` on robot heightmaps."""
+    """A shipped (or given-weights) policy ready for `decide` / `report` on robot heightmaps;
+    threshold goes to the policies that take one (the full systems)."""
     from pushgrasp.agents import make_policy
+    from pushgrasp.agents.registry import spec
 
     kw = dict(kwargs)
     if weights is not None:
         kw["weights"] = weights
-    if threshold is not None and name == "full":
+    if threshold is not None and "threshold" in spec(name).accepted():
         kw["threshold"] = threshold
     return RobotPolicy(make_policy(name, **kw), workspace)
 

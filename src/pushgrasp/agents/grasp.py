@@ -35,7 +35,7 @@ from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angl
 from pushgrasp.models import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT
 
-SEARCH_FIRST = 48
+SEARCH_FIRST = 32
 """The replacement search first checks only this many top-ranked pixels (a few ms); the
 whole clearance maps are computed only when none of them has a robust clear yaw."""
 MIN_ROBUSTNESS = 0.5

@@ -36,7 +36,11 @@ def cmd_act(args) -> int:
     depth = load_depth(args.depth)
     projection = heightmap_from_depth(depth, intrinsics, pose, workspace)
     kwargs = _policy_kwargs(args)
-    threshold = kwargs.pop("threshold", 0.7 if args.policy == "full" else None)
+    from pushgrasp.agents.registry import spec
+
+    if "threshold" in kwargs:
+        spec(args.policy).check({"threshold": kwargs["threshold"]})  # refused by non-gated ones
+    threshold = kwargs.pop("threshold", 0.7)
     policy = load_policy(args.policy, threshold=threshold, workspace=workspace, **kwargs)
     decision = policy.decide(projection.heightmap)
     from pushgrasp.outputs import strict, write_json
@@ -98,9 +102,12 @@ def add_commands(sub) -> None:
                         'the table, z up, metres)')
     p.add_argument("--workspace", default="-0.25,0.25,-0.25,0.25", metavar="XMIN,XMAX,YMIN,YMAX",
                    help="workspace rectangle in the world frame, metres (default %(default)s)")
-    p.add_argument("--policy", default="full", choices=policy_names(), metavar="NAME",
+    from pushgrasp.robot import CAMERA_POLICY
+
+    p.add_argument("--policy", default=CAMERA_POLICY, choices=policy_names(), metavar="NAME",
                    help=f"policy: {', '.join(policy_names())} (default %(default)s)")
-    p.add_argument("--threshold", type=float, help="push threshold τ (full; default 0.7)")
+    p.add_argument("--threshold", type=float,
+                   help="push threshold τ of the full systems (default 0.7)")
     p.add_argument("--weights", metavar="FILE.safetensors", help=WEIGHTS_HELP)
     p.add_argument("--out", required=True, help="decision JSON file")
     p.add_argument("--picture", help="also draw the decision on the heightmap (PNG)")
