@@ -25,6 +25,10 @@ for suite in packed pile; do
     "$PG" evaluate --policy full --threshold 0.7 --family "$suite" --camera "$cam" --episodes "$EP" \
       --workers "$W" --out "results/robustness/full-$suite-$cam.json"
   done
+  for cam in exact projected projected-noisy; do
+    "$PG" evaluate --policy full-camera --threshold 0.7 --family "$suite" --camera "$cam" \
+      --episodes "$EP" --workers "$W" --out "results/robustness/full-camera-$suite-$cam.json"
+  done
 done
 "$PG" render-depth --family packed --seed 1000002 --out-dir examples/camera
 "$PG" render-depth --family packed --seed 1000002 --tilt 30 --out-dir examples/camera-tilted

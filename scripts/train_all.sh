@@ -23,3 +23,18 @@ if [[ "${SHIP:-1}" == 1 ]]; then
   done
   echo "shipped weights into src/pushgrasp/weights/"
 fi
+
+# The camera path's agents (grasp-camera, full-camera): the same pipeline on the noisy simulated
+# depth camera, shipped under the -camera names (CAMERA=0 to skip; ≈ 21 min here).
+if [[ "${CAMERA:-1}" == 1 ]]; then
+  COUT=${COUT:-runs/pipeline-camera}
+  "$PY" -m pushgrasp.cli pipeline --out-dir "$COUT" --data "$COUT/oracle.npz" --episodes 150 \
+    --epochs 8 --grasps 1500 --pushes 400 --push-episodes 100 --camera projected-noisy
+  if [[ "${SHIP:-1}" == 1 ]]; then
+    cp "$COUT"/grasp.safetensors src/pushgrasp/weights/grasp-camera.safetensors
+    cp "$COUT"/grasp.json src/pushgrasp/weights/grasp-camera.json
+    cp "$COUT"/push.safetensors src/pushgrasp/weights/push-camera.safetensors
+    cp "$COUT"/push.json src/pushgrasp/weights/push-camera.json
+    echo "shipped grasp-camera and push-camera"
+  fi
+fi
