@@ -55,9 +55,9 @@ def test_oracle_clears_two_blocks_and_episode_terminates():
 def test_ten_failed_grasps_truncate_the_episode():
     env = ClutterEnv(num_objects=1)
     env.reset(seed=0)
-    for k in range(10):
+    for _ in range(10):  # the 10th failure in a row truncates
         _, _, term, trunc, info = env.step(make_action(0, (2, 2), 0.0))
-    assert trunc and not term and info["end_reason"] == "failures" and k == 9
+    assert trunc and not term and info["end_reason"] == "failures"
 
 
 def test_block_pushed_off_the_workspace_is_lost():

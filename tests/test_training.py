@@ -213,13 +213,15 @@ def test_collect_resumes_from_saved_episodes_without_replaying_them(tmp_path, mo
     (tmp_path / "resumed.npz.parts").mkdir()
     C._init(C.CollectConfig(num_objects=2))
     C._save_part(parts, 0, C.collect_episode(0))
-    real = C.collect_episode
+    import pushgrasp.episode as episode
 
-    def only_new(seed, env=None, **kw):
+    real = episode.successful_grasps
+
+    def only_new(env, policy, seed):
         assert seed != 0, "episode 0 was replayed"
-        return real(seed, env, **kw)
+        return real(env, policy, seed)
 
-    monkeypatch.setattr(C, "collect_episode", only_new)
+    monkeypatch.setattr(episode, "successful_grasps", only_new)
     C.collect(cfg, str(out), progress=False, resume=True)
     a, b = C.load_dataset(str(full)), C.load_dataset(str(out))
     for key in ("heightmap", "pixel", "yaw", "seed"):

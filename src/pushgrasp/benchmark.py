@@ -73,11 +73,12 @@ def measure_camera(num_objects: int = 25, repeats: int = 10) -> dict:
     for i in range(repeats):
         env.reset(seed=TRAIN_SEED_START + 500_000 + i)
         pos, rot, half, _ = env.scene.active_boxes()
-        for samples, work in ((exact, lambda: env.camera.heightmap(pos, rot, half)),
-                              (render, lambda: rc.depth_image(k, pose, pos, rot, half))):
-            t = time.perf_counter()
-            depth = work()
-            samples.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        env.camera.heightmap(pos, rot, half)
+        exact.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        depth = rc.depth_image(k, pose, pos, rot, half)
+        render.append(time.perf_counter() - t)
         heightmap_from_depth(depth, k, pose)  # caches the camera's rays
         t = time.perf_counter()
         heightmap_from_depth(depth, k, pose)

@@ -92,3 +92,25 @@ def run_episode(env, policy, seed: int, on_step=None, options: dict | None = Non
         seconds=time.perf_counter() - start,
         decision_ms=1000 * decide / max(info["actions"], 1),
         lost_by_grasp=lost[0], lost_by_push=lost[1], family=info.get("family"))
+
+
+def successful_grasps(env, policy, seed: int):
+    """Play one episode; return (heightmaps, pixels, yaws, actions, successes): the heightmap
+    before each successful grasp with its pixel and yaw — an oracle's training data
+    (train/collect, and the executors' "collect" job)."""
+    import numpy as np
+
+    hms, pix, yaws = [], [], []
+    seen = {}
+
+    def before(obs, info):
+        seen["heightmap"] = obs["heightmap"]
+
+    def after(obs, action, info):
+        if info["grasp_success"]:
+            hms.append(seen["heightmap"])
+            pix.append(np.rint(action["pixel"]).astype(np.int16))
+            yaws.append(float(action["angle"][0]))
+
+    record = run_episode(env, policy, int(seed), on_step=after, before_step=before)
+    return hms, pix, yaws, record.actions, len(hms)

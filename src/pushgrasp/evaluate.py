@@ -41,7 +41,6 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from pushgrasp.config import EPISODE_TIMEOUT_S, TEST_SEED_START
-
 from pushgrasp.episode import CLEARED, EMPTIED, FAILED, EpisodeRecord, run_episode  # noqa: F401
 
 

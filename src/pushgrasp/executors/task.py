@@ -41,7 +41,7 @@ class EpisodeTask:
     instead of dropping a random pile (the challenging suite)."""
     job: str = "evaluate"
     """What a worker does with each seed: "evaluate" (an episode.EpisodeRecord) or "collect"
-    (the policy's successful grasps as training data: train.collect.collect_episode)."""
+    (the policy's successful grasps as training data: episode.successful_grasps)."""
 
     def __post_init__(self):
         if self.job not in JOBS:
@@ -135,9 +135,9 @@ class EpisodeWorker:
 
         self._inject_faults(seed)
         if self.task.job == "collect":
-            from pushgrasp.train.collect import collect_episode
+            from pushgrasp.episode import successful_grasps
 
-            return collect_episode(seed, env=self.env, oracle=self.policy)
+            return successful_grasps(self.env, self.policy, seed)
         scene = self.task.scenes.get(seed)
         if scene is None:
             return run_episode(self.env, self.policy, seed)

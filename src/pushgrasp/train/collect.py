@@ -87,28 +87,15 @@ def _init(cfg: CollectConfig) -> None:
 
 
 def collect_episode(seed: int, env=None, oracle_name: str | None = None, oracle=None):
-    """One oracle episode → (heightmaps, pixels, yaws, attempts, successes): the heightmap
-    before each successful grasp, with its pixel and yaw (played by episode.run_episode)."""
+    """One oracle episode → (heightmaps, pixels, yaws, attempts, successes)
+    (episode.successful_grasps, with this process's env and oracle by default)."""
     from pushgrasp.agents import make_policy
-    from pushgrasp.episode import run_episode
+    from pushgrasp.episode import successful_grasps
 
     env = env or _ENV["env"]
     if oracle is None:
         oracle = make_policy(oracle_name or _ENV.get("oracle", "oracle-free"), sim=env.sim_cfg)
-    hms, pix, yaws = [], [], []
-    seen = {}
-
-    def before(obs, info):
-        seen["heightmap"] = obs["heightmap"]
-
-    def after(obs, action, info):
-        if info["grasp_success"]:
-            hms.append(seen["heightmap"])
-            pix.append(np.rint(action["pixel"]).astype(np.int16))
-            yaws.append(float(action["angle"][0]))
-
-    record = run_episode(env, oracle, int(seed), on_step=after, before_step=before)
-    return hms, pix, yaws, record.actions, len(hms)
+    return successful_grasps(env, oracle, seed)
 
 
 def _part_path(parts: str, seed: int) -> str:
