@@ -104,3 +104,18 @@ def test_paired_difference_matches_a_hand_count():
     assert abs(mean - ((1.0 - 0.8) + (0.75 - 1.0)) / 2) < 1e-12
     # a row equal to its reference differs by exactly 0, interval included
     assert paired_difference(ref, ref, "grasp_success")[:3] == (0.0, 0.0, 0.0)
+
+
+def test_a_proportion_is_never_printed_as_plus_minus_zero():
+    from pushgrasp.table import to_markdown, wilson_interval
+
+    eps = [{"seed": s, "successes": 5, "grasps": 5, "actions": 5, "end_reason": "cleared"}
+           for s in range(4)]
+    row = {"key": "grasp", "label": "Grasp agent only", "available": True, "published": None,
+           "episodes": 4, "completion": 1.0, "completion_paper": 1.0, "grasp_success": 1.0,
+           "grasp_success_ci95": 0.0, "action_efficiency": 1.0, "action_efficiency_ci95": 0.0,
+           "vpg_grasp_success": 1.0, "vpg_action_efficiency": 1.0, "mean_actions": 5.0,
+           "mean_pushes": 0.0, "mean_lost": 0.0, "decision_ms": 1.0, "per_episode": eps}
+    text = to_markdown([row], "pile", 4, 25)
+    lo, _ = wilson_interval(20, 20)
+    assert "± 0.0" not in text and f"100.0 [{100 * lo:.1f}, 100.0]" in text

@@ -200,6 +200,21 @@ def _pct(m, h=None) -> str:
     return f"{100 * m:.1f}" + (f" ± {100 * h:.1f}" if h is not None and not math.isnan(h) else "")
 
 
+def _rate_text(r: dict, metric: str) -> str:
+    """GS or AE: mean over episodes ± its 95% CI, or — where every episode scored the same, so
+    that interval would read ± 0.0 — the Wilson interval of the pooled grasps (S of G, S of A)."""
+    m, h = r[metric], r[f"{metric}_ci95"]
+    if m is None or h is None or (isinstance(h, float) and math.isnan(h)) or h > 0:
+        return _pct(m, h)
+    den = "grasps" if metric == "grasp_success" else "actions"
+    eps = [e for e in r.get("per_episode", []) if e.get("end_reason") != "failed"]
+    n = sum(e[den] for e in eps)
+    if not n:
+        return _pct(m)
+    lo, hi = wilson_interval(sum(e["successes"] for e in eps), n)
+    return f"{100 * m:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
 def _wilson_text(r: dict) -> str:
     lo, hi = r.get("completion_wilson95") or wilson_interval(
         round(r["completion"] * r["episodes"]), r["episodes"])
@@ -224,7 +239,8 @@ def to_markdown(results: list[dict], suite: str, episodes: int, objects,
         n = f"10–{n} (packed clusters)"
     lines = [
         f"Table 1 — suite `{suite}`, {episodes} episodes per row, blocks: {n}. Ours: mean over "
-        f"all episodes ± 95% CI (GS = S/G, AE = S/A); VPG-style: over completed episodes, "
+        f"all episodes ± 95% CI (GS = S/G, AE = S/A; where every episode scored the same, the "
+        f"Wilson interval of the pooled grasps in brackets); VPG-style: over completed episodes, "
         f"AE = N/A. Completion = every block taken by a grasp; *paper def.* = the table was "
         f"emptied before 10 failures in a row (blocks knocked off count as removed, as in the "
         f"paper). *Published* figures come from other simulators and object sets.",
@@ -241,8 +257,7 @@ def to_markdown(results: list[dict], suite: str, episodes: int, objects,
         lines.append(
             f"| {r['label']} | {_wilson_text(r)} | "
             f"{_pct(r.get('completion_paper'))} | "
-            f"{_pct(r['grasp_success'], r['grasp_success_ci95'])} | "
-            f"{_pct(r['action_efficiency'], r['action_efficiency_ci95'])} | "
+            f"{_rate_text(r, 'grasp_success')} | {_rate_text(r, 'action_efficiency')} | "
             f"{_pct(r['vpg_grasp_success'])} / {_pct(r['vpg_action_efficiency'])} | "
             f"{r['mean_actions']:.1f} | {r['mean_pushes']:.2f} | {r['mean_lost']:.2f} | "
             f"{r['decision_ms']:.1f} | {pub} |")
