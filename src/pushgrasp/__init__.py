@@ -11,9 +11,11 @@ for _family in ("Pile", "Dense", "Packed", "Mixture"):
              kwargs={"family": _family.lower()})
 
 
-def load_policy(name: str = "full", threshold: float | None = 0.7, weights=None, **kwargs):
-    """A shipped policy for robot code (see pushgrasp.robot): ``decide(heightmap)`` → Decision
-    with a world-frame grasp or push, ``report(success)`` after a grasp."""
+def load_policy(name: str | None = None, threshold: float | None = 0.7, weights=None, **kwargs):
+    """A shipped policy for robot code (see pushgrasp.robot; by default ``full-camera``, trained
+    on the noisy simulated depth camera): ``decide(heightmap)`` → Decision with a world-frame
+    grasp or push, ``report(success)`` after a grasp."""
+    from pushgrasp.robot import CAMERA_POLICY
     from pushgrasp.robot import load_policy as _load
 
-    return _load(name, threshold=threshold, weights=weights, **kwargs)
+    return _load(name or CAMERA_POLICY, threshold=threshold, weights=weights, **kwargs)

@@ -95,7 +95,9 @@ class PolicySpec:
             make = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError):
             raise ValueError(f"policy {self.name!r} is not available in this version") from None
-        kwargs = {**self.fixed, **options, **{k: str(p) for k, p in self.weight_files(options).items()}}
+        kwargs = {**self.fixed, **options}
+        if self.weights:  # policies without weights never import torch (weights.py does)
+            kwargs.update({k: str(p) for k, p in self.weight_files(options).items()})
         if self.uses_sim and sim is not None:
             kwargs["sim"] = sim
         return make(**kwargs)
