@@ -398,15 +398,16 @@ def test_process_refuses_nan_workspace_without_mujoco_log(tmp_path):
 
 
 def test_sim_parses_bools_strings_and_tuples():
-    from pushgrasp.cli import _parse_sim, _sim_value
+    from pushgrasp.cli import _parse_sim
+    from pushgrasp.overrides import parse_value
 
     cfg = _parse_sim(["scene_family=dense", "camera=projected", "mixture_weights=0.1,0.2,0.7",
                       "gripper.home=0.6,-0.6,0.3", "timestep=0.001"])["sim"]
     assert cfg.scene_family == "dense" and cfg.camera == "projected"
     assert cfg.mixture_weights == (0.1, 0.2, 0.7) and cfg.gripper.home == (0.6, -0.6, 0.3)
-    assert _sim_value("x", "bool", "True") is True and _sim_value("x", "bool", "off") is False
+    assert parse_value("x", False, "True") is True and parse_value("x", True, "off") is False
     with pytest.raises(ConfigError, match="true or false"):
-        _sim_value("x", "bool", "maybe")
+        parse_value("x", False, "maybe")
     with pytest.raises(ConfigError, match="gripper.home"):
         _parse_sim(["gripper.home=0.1,0.1,0.3"])  # inside the workspace: under falling blocks
 

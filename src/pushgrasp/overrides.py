@@ -29,6 +29,7 @@ def settable(obj, prefix: str = "") -> dict[str, object]:
 
 def parse_value(key: str, current, text: str, flag: str = "--set"):
     """text as a value of current's type (or ConfigError naming the key)."""
+    text = text.strip()
     if isinstance(current, bool):
         low = text.strip().lower()
         if low in ("1", "true", "yes", "on"):

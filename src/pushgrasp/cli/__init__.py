@@ -24,7 +24,6 @@ from pushgrasp.cli.common import (  # noqa: F401  (re-exported: pushgrasp.cli._p
     _parse_sim,
     _Parser,
     _policy_kwargs,
-    _sim_value,
     check_outputs,
     check_range,
     check_seed,

@@ -53,64 +53,15 @@ def _policy_kwargs(args) -> dict:
     return kwargs
 
 
-_TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
-
-
-def _sim_value(key: str, kind: str, text: str):
-    """The text of --sim KEY=VALUE as a value of the field's type (int, float, bool, str, or a
-    tuple of numbers written comma-separated), else ConfigError naming the field."""
-    text = text.strip()
-    if kind == "int":
-        try:
-            return int(text)
-        except ValueError:
-            raise ConfigError(f"--sim {key} must be an integer, got {text!r}") from None
-    if kind == "float":
-        try:
-            return float(text)
-        except ValueError:
-            raise ConfigError(f"--sim {key} must be a number, got {text!r}") from None
-    if kind == "bool":
-        if text.lower() in _TRUE + _FALSE:
-            return text.lower() in _TRUE
-        raise ConfigError(f"--sim {key} must be true or false, got {text!r}")
-    if kind == "str":
-        return text
-    if kind.startswith("tuple[float"):
-        try:
-            return tuple(float(x) for x in text.split(","))
-        except ValueError:
-            raise ConfigError(f"--sim {key} must be comma-separated numbers, "
-                              f"got {text!r}") from None
-    raise ConfigError(f"--sim {key} cannot be set from the command line")
-
-
 def _parse_sim(items) -> dict:
-    """--sim KEY=VALUE (repeatable; gripper.KEY for the gripper) → {"sim": SimConfig}, validated."""
-    import dataclasses
-
-    from pushgrasp.config import GripperConfig, SimConfig, replace
+    """--sim KEY=VALUE (repeatable; gripper.KEY for the gripper) → {"sim": SimConfig}, validated:
+    the same typed mapping as the trainers' --set (pushgrasp.overrides)."""
+    from pushgrasp import overrides
+    from pushgrasp.config import SimConfig
 
     if not items:
         return {}
-    sim, grip = {}, {}
-    types = {f.name: f.type for f in dataclasses.fields(SimConfig)}
-    types.update({f"gripper.{f.name}": f.type for f in dataclasses.fields(GripperConfig)})
-    for item in items:
-        key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep:
-            raise ConfigError(f"--sim expects KEY=VALUE, got {item!r}")
-        if key == "gripper":
-            raise ConfigError("--sim gripper cannot be set; use gripper.KEY=VALUE")
-        kind = types.get(key)
-        value = _sim_value(key, kind, text) if kind is not None else text
-        if key.startswith("gripper."):
-            grip[key.split(".", 1)[1]] = value
-        else:
-            sim[key] = value
-    gripper = replace(GripperConfig(), **grip)
-    return {"sim": replace(SimConfig(), gripper=gripper, **sim).validate()}
+    return {"sim": overrides.apply(SimConfig(), items, flag="--sim").validate()}
 
 
 def _check_objects(objects, flag: str = "--objects") -> None:
