@@ -211,9 +211,12 @@ def test_collect_resumes_from_saved_episodes_without_replaying_them(tmp_path, mo
     out = tmp_path / "resumed.npz"
     parts = str(out) + ".parts"
     (tmp_path / "resumed.npz.parts").mkdir()
-    C._init(C.CollectConfig(num_objects=2))
-    C._save_part(parts, 0, C.collect_episode(0))
     import pushgrasp.episode as episode
+    from pushgrasp.agents import make_policy
+    from pushgrasp.env import ClutterEnv
+
+    env = ClutterEnv(sim=C.CollectConfig(num_objects=2).sim())
+    C._save_part(parts, 0, episode.successful_grasps(env, make_policy("oracle-free"), 0))
 
     real = episode.successful_grasps
 

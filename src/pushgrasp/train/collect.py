@@ -76,28 +76,6 @@ class CollectConfig:
         return self
 
 
-_ENV: dict = {}
-
-
-def _init(cfg: CollectConfig) -> None:
-    from pushgrasp.env import ClutterEnv
-
-    _ENV["env"] = ClutterEnv(sim=cfg.sim())
-    _ENV["oracle"] = cfg.oracle
-
-
-def collect_episode(seed: int, env=None, oracle_name: str | None = None, oracle=None):
-    """One oracle episode → (heightmaps, pixels, yaws, attempts, successes)
-    (episode.successful_grasps, with this process's env and oracle by default)."""
-    from pushgrasp.agents import make_policy
-    from pushgrasp.episode import successful_grasps
-
-    env = env or _ENV["env"]
-    if oracle is None:
-        oracle = make_policy(oracle_name or _ENV.get("oracle", "oracle-free"), sim=env.sim_cfg)
-    return successful_grasps(env, oracle, seed)
-
-
 def _part_path(parts: str, seed: int) -> str:
     return os.path.join(parts, f"{seed}.npz")
 
