@@ -191,10 +191,7 @@ class DualBranchGraspPolicy:
         return make_action(0, d["pixel"], d["theta"])
 
 
-def build(weights=None, name: str = "grasp", **kw) -> DualBranchGraspPolicy:
-    """Registry builder (agents/registry.py declares its options and the paper-faithful
-    ``grasp-paper``): shipped weights `name`.safetensors unless weights=PATH is given."""
-    from pushgrasp.weights import shipped
-
-    path = weights if weights is not None else shipped(name)
-    return DualBranchGraspPolicy(weights=path, name=name, **kw)
+def build(weights, name: str = "grasp", **kw) -> DualBranchGraspPolicy:
+    """Registry builder (agents/registry.py declares its options, its shipped weights and the
+    paper-faithful ``grasp-paper``)."""
+    return DualBranchGraspPolicy(weights=weights, name=name, **kw)

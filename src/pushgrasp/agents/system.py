@@ -152,20 +152,15 @@ class FullSystemPolicy:
         return action
 
 
-def build(weights=None, grasp_weights=None, threshold: float = 0.7, **kw) -> FullSystemPolicy:
-    """Registry builder: shipped push.safetensors and the grasp agent it was trained against
-    (grasp_for_push.safetensors if shipped, else grasp.safetensors) unless paths are given."""
+def build(weights, grasp_weights, threshold: float = 0.7, **kw) -> FullSystemPolicy:
+    """Registry builder: the push agent's weights and the grasp agent's it was trained against
+    (agents/registry.py's spec supplies the shipped defaults)."""
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
     from pushgrasp.agents.push import PushNets
-    from pushgrasp.weights import load_weights, shipped
+    from pushgrasp.weights import load_weights
 
-    push_path = weights if weights is not None else shipped("push")
-    if grasp_weights is None:
-        grasp_weights = shipped("grasp_for_push")
-        if not grasp_weights.is_file():
-            grasp_weights = shipped("grasp")
     grasp = DualBranchGraspPolicy(weights=grasp_weights, **kw)
     nets = PushNets()
-    load_weights(nets, push_path)
+    load_weights(nets, weights)
     nets.eval()
     return FullSystemPolicy(grasp, nets, threshold=threshold)

@@ -297,10 +297,10 @@ class VPGPolicy:
 
 
 def build(name: str = "vpg", weights=None, **kw) -> VPGPolicy:
-    """Registry builder: shipped `name`.safetensors unless weights=PATH."""
-    from pushgrasp.weights import shipped
+    """Registry builder: weights=PATH, else the shipped file the registry's spec names."""
+    from pushgrasp.agents.registry import spec
 
-    path = weights if weights is not None else shipped(name)
+    path = weights if weights is not None else spec(name).shipped_weights()["weights"]
     if not __import__("pathlib").Path(path).is_file():
         raise ValueError(f"policy {name!r}: weights file {str(path)!r} does not exist "
                          f"(train it with `pushgrasp train-vpg --variant {name}`)")
