@@ -25,3 +25,17 @@ def lone_block():
         return camera.heightmap(pos, rot, half)
 
     return scene, place
+
+
+@pytest.fixture
+def grasp_init(tmp_path):
+    """Freshly initialised GraspNets weights (seed 0) to start a tiny training run from."""
+    import torch
+
+    from pushgrasp.models import GraspNets
+    from pushgrasp.weights import save_weights
+
+    torch.manual_seed(0)
+    path = tmp_path / "init.safetensors"
+    save_weights(GraspNets(), path)
+    return path

@@ -217,16 +217,6 @@ def _same(a: dict, b: dict) -> bool:
     return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
 
-@pytest.fixture
-def grasp_init(tmp_path):
-    from pushgrasp.models import GraspNets
-
-    torch.manual_seed(0)
-    path = tmp_path / "init.safetensors"
-    save_weights(GraspNets(), path)
-    return path
-
-
 def test_grasp_rl_is_bit_reproducible_and_resumes_with_the_whole_run_in_its_card(
         tmp_path, grasp_init):
     from pushgrasp.train.grasp_rl import run_grasp_rl

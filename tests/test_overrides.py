@@ -3,7 +3,6 @@
 import json
 
 import pytest
-import torch
 
 from pushgrasp import overrides
 from pushgrasp.config import ConfigError
@@ -32,14 +31,11 @@ def test_bad_keys_and_values_name_themselves(item, message):
         overrides.apply(GraspRLConfig(), [item])
 
 
-def test_train_grasp_takes_set_and_records_the_resolved_config_in_the_card(tmp_path, capsys):
+def test_train_grasp_takes_set_and_records_the_resolved_config_in_the_card(tmp_path, capsys,
+                                                                          grasp_init):
     from pushgrasp.cli import main
-    from pushgrasp.models import GraspNets
-    from pushgrasp.weights import save_weights
 
-    torch.manual_seed(0)
-    init = tmp_path / "init.safetensors"
-    save_weights(GraspNets(), init)
+    init = grasp_init
     out = tmp_path / "g.safetensors"
     args = ["train", "grasp", "--init", str(init), "--bc-weight", "0", "--objects", "2",
             "--grasps", "4", "--quiet", "--run-dir", str(tmp_path / "run"), "--out", str(out),

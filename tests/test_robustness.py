@@ -264,14 +264,6 @@ def kill_after_checkpoint(script, args, run_dir: Path, checkpoints: int = 2, tim
     assert p.returncode == -signal.SIGKILL
 
 
-@pytest.fixture
-def grasp_init(tmp_path):
-    torch.manual_seed(0)
-    path = tmp_path / "init.safetensors"
-    save_weights(GraspNets(), path)
-    return path
-
-
 def test_grasp_training_killed_twice_resumes_and_completes(tmp_path, grasp_init):
     from pushgrasp.train.grasp_rl import GraspRLConfig, GraspTrainer
 
