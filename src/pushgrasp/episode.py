@@ -11,6 +11,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 FAILED = "failed"
 """end_reason of an episode that produced no result (see the module docstring)."""
 CLEARED, EMPTIED = "cleared", "emptied"
@@ -98,8 +100,6 @@ def successful_grasps(env, policy, seed: int):
     """Play one episode; return (heightmaps, pixels, yaws, actions, successes): the heightmap
     before each successful grasp with its pixel and yaw — an oracle's training data
     (train/collect, and the executors' "collect" job)."""
-    import numpy as np
-
     hms, pix, yaws = [], [], []
     seen = {}
 

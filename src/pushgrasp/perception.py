@@ -87,7 +87,8 @@ def heightmap_from_depth(depth, intrinsics, camera_to_world, workspace=(-0.25, 0
 @lru_cache(maxsize=8)
 def _rotated_rays(intrinsics, rotation: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each pixel's ray (z component 1) rotated into the world frame: three (N,) arrays."""
-    xn, yn = intrinsics.normalised_coordinates()
+    rays = intrinsics.rays()
+    xn, yn = rays[:, 0], rays[:, 1]
     r = np.asarray(rotation).reshape(3, 3)
     out = tuple(r[i, 0] * xn + r[i, 1] * yn + r[i, 2] for i in range(3))
     for a in out:

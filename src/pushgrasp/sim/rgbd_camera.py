@@ -38,11 +38,6 @@ class Intrinsics:
         (computed once per camera: read-only)."""
         return _rays(self)
 
-    def normalised_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
-        """((u − cx) / fx, (v − cy) / fy) of every pixel, each (height·width,), row-major
-        (computed once per camera: read-only)."""
-        return _normalised(self)
-
 
 @lru_cache(maxsize=8)
 def _rays(k: Intrinsics) -> np.ndarray:
@@ -51,15 +46,6 @@ def _rays(k: Intrinsics) -> np.ndarray:
     rays = rays.reshape(-1, 3)
     rays.flags.writeable = False
     return rays
-
-
-@lru_cache(maxsize=8)
-def _normalised(k: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
-    rays = _rays(k)
-    cols = tuple(np.ascontiguousarray(rays[:, i]) for i in range(2))
-    for c in cols:
-        c.flags.writeable = False
-    return cols
 
 
 def default_intrinsics(width: int = 640, height: int = 480, fov_deg: float = 70.0) -> Intrinsics:
