@@ -96,13 +96,19 @@ def clear_maps(heightmap: np.ndarray, cfg: SimConfig) -> np.ndarray:
     return np.stack([finger_max(obs, th, cfg) < tip - TIP_CLEARANCE for th in angles()])
 
 
-def _flat_offsets(n: int, cfg: SimConfig) -> tuple[int, list[np.ndarray]]:
-    """(pad, [per tested yaw: flat offsets into the map padded by pad]) for gathers."""
+def _flat_offsets(n: int, cfg: SimConfig) -> tuple[int, tuple[np.ndarray, ...]]:
+    """(pad, per tested yaw: flat offsets into the map padded by pad) for gathers."""
     g = cfg.gripper
-    offs = [_offsets(round(float(th), 6), cfg.pixel_size, g.max_opening, g.finger_thickness,
-                     g.finger_width) for th in angles()]
+    return _flat_offsets_for(n, cfg.pixel_size, g.max_opening, g.finger_thickness, g.finger_width)
+
+
+@lru_cache(maxsize=8)
+def _flat_offsets_for(n: int, pixel_size: float, opening: float, thickness: float,
+                      width: float) -> tuple[int, tuple[np.ndarray, ...]]:
+    offs = [_offsets(round(float(th), 6), pixel_size, opening, thickness, width)
+            for th in angles()]
     pad = max(int(np.abs(o).max()) for o in offs) + 1
-    return pad, [o[:, 0] * (n + 2 * pad) + o[:, 1] for o in offs]
+    return pad, tuple(o[:, 0] * (n + 2 * pad) + o[:, 1] for o in offs)
 
 
 def clear_at(heightmap: np.ndarray, rows: np.ndarray, cols: np.ndarray,
