@@ -241,7 +241,8 @@ def format_row(summary: dict) -> str:
     """One-row text table of a summary."""
     head = (f"{'policy':<14} {'episodes':>8} {'completion':>10} {'(paper)':>8} "
             f"{'grasp success':>17} {'action eff.':>17} {'actions':>7} {'pushes':>6} {'lost':>5}")
-    pct = lambda m, h: f"{100 * m:5.1f} ± {100 * h:4.1f}%"
+    # no interval where it would read ± 0.0 (one episode, or every episode alike)
+    pct = lambda m, h: f"{100 * m:5.1f} ± {100 * h:4.1f}%" if h else f"{100 * m:5.1f}%"
     row = (f"{summary['policy']:<14} {summary['episodes']:>8} "
            f"{100 * summary['completion']:>9.1f}% "
            f"{100 * summary.get('completion_paper', float('nan')):>7.1f}% "
