@@ -8,6 +8,6 @@ __version__ = "0.1.0"
 
 register(id="pushgrasp/Clutter-v0", entry_point="pushgrasp.env:ClutterEnv")
 # One id per scene family (pushgrasp.sim.families); Clutter-v0 is the pile family.
-for _family in ("Pile", "Dense", "Packed", "Mixture"):
+for _family in ("Pile", "Dense", "Packed", "Tight", "Mixture"):
     register(id=f"pushgrasp/{_family}-v0", entry_point="pushgrasp.env:make_family_env",
              kwargs={"family": _family.lower()})

@@ -30,7 +30,15 @@ class GripperConfig:
     """Vertical finger length below the palm."""
     finger_force: float = 20.0
     """Force limit of the finger actuator (N); DESIGN.md measured ≥ 15 N as necessary."""
-    finger_friction: float = 1.5
+    finger_friction: float = 0.8
+    """Sliding friction of the finger pads (μ), used as it is for every finger–block and
+    finger–table contact: the finger geoms have contact priority 1 (sim.scene.build_mjcf), and
+    MuJoCo takes the friction of the higher-priority geom, where between equal priorities it
+    would take the larger of the two. 0.8: rubber or silicone pads on wood, cardboard or plastic
+    measure about 0.5–1.0 (Dex-Net scores grasps at μ = 0.5; GraspNet-1Billion grades them at μ
+    0.1–1.0). The earlier 1.5 held grasps closing up to atan(1.5) = 56° off a face normal, so a
+    cube lifted by two corners; at 0.8 the friction cone is 39°, at 0.5 27°. Results across
+    0.5–1.5 are in the README's robustness table."""
     finger_kp: float = 2000.0
     """Position-servo gain of each finger (N/m)."""
     finger_damping: float = 25.0
@@ -84,9 +92,11 @@ class GripperConfig:
 
 CAMERAS = ("exact", "projected", "projected-noisy")
 """How the observation's heightmap is made (SimConfig.camera)."""
-SCENE_FAMILIES = ("pile", "dense", "packed", "mixture")
-"""Scene families (pushgrasp.sim.families): today's loose piles, VPG-like dense piles, packed
-clusters, and a per-episode mixture of the three for training."""
+GENERATED_FAMILIES = ("pile", "dense", "packed", "tight")
+"""The families a mixture draws from, in the order of SimConfig.mixture_weights."""
+SCENE_FAMILIES = (*GENERATED_FAMILIES, "mixture")
+"""Scene families (pushgrasp.sim.families): loose piles, VPG-like dense piles, packed
+clusters, tight clusters that no grasp can open, and a per-episode mixture for training."""
 
 
 @dataclass(frozen=True)
@@ -109,8 +119,28 @@ class SimConfig:
     drop_interval: float = 0.05
     """Simulated time between the release of one block and the next."""
     timestep: float = 0.002
-    block_friction: float = 1.0
+    block_friction: float = 0.5
+    """Sliding friction (μ) of every block–block and block–table contact (the table geom has
+    the same coefficient, so MuJoCo's larger-of-two rule gives exactly this value). 0.5: wood
+    on wood is about 0.25–0.5 and ABS plastic on itself about 0.5 (engineering handbook
+    tables); the earlier 1.0 let piles and clusters hold each other up more than real blocks
+    do."""
     block_density: float = 500.0
+    """kg/m³: pine or beech wood is about 400–700, ABS plastic about 1050 (solid)."""
+    randomize_physics: bool = False
+    """Draw the contact friction, block density and finger force per episode from the ranges
+    below (domain randomisation for training; pushgrasp.sim.physics). Off by default: every
+    episode then uses the fields above. The draw comes from its own stream of the episode's
+    seed, so scenes are the same with it on or off, and it is recorded in info["physics"]."""
+    finger_friction_range: tuple[float, float] = (0.4, 1.2)
+    """Finger–block μ drawn per episode when randomize_physics (covers real pads, 0.5–1.0)."""
+    block_friction_range: tuple[float, float] = (0.3, 1.0)
+    """Block–block and block–table μ drawn per episode when randomize_physics."""
+    density_range: tuple[float, float] = (250.0, 1000.0)
+    """Block density (kg/m³) drawn per episode when randomize_physics: ×0.5 to ×2 of 500."""
+    finger_force_range: tuple[float, float] = (15.0, 25.0)
+    """Finger force limit (N) drawn per episode when randomize_physics (15 N was the least
+    that held, DESIGN.md; 20 N is the default)."""
     settle_time: float = 1.5
     """Longest simulated time a drop may take to come to rest."""
     settle_speed: float = 0.01
@@ -121,8 +151,9 @@ class SimConfig:
     """A block farther than this from the origin means the physics blew up."""
     scene_family: str = "pile"
     """How scenes are made: one of SCENE_FAMILIES (see pushgrasp.sim.families)."""
-    mixture_weights: tuple[float, float, float] = (0.2, 0.3, 0.5)
-    """Probabilities of pile, dense and packed scenes in the ``mixture`` family (training)."""
+    mixture_weights: tuple[float, float, float, float] = (0.15, 0.25, 0.3, 0.3)
+    """Probabilities of pile, dense, packed and tight scenes in the ``mixture`` family
+    (training); tight clusters are where the push agent has work to do."""
     dense_max_side: float = 0.08
     """Longest block side of a dense scene (at most one side per block exceeds block_max_side)."""
     dense_square: float = 0.25
@@ -192,11 +223,23 @@ class SimConfig:
             raise ConfigError(f"sim.scene_family must be one of {', '.join(SCENE_FAMILIES)}, "
                               f"got {self.scene_family!r}")
         w = self.mixture_weights
-        if (not isinstance(w, (tuple, list)) or len(w) != 3
+        n = len(GENERATED_FAMILIES)
+        if (not isinstance(w, (tuple, list)) or len(w) != n
                 or any(not _is_real(x) or not math.isfinite(x) or x < 0 for x in w)
                 or sum(w) <= 0):
-            raise ConfigError(f"sim.mixture_weights must be 3 finite non-negative numbers (pile, "
-                              f"dense, packed) with a positive sum, got {w}")
+            raise ConfigError(f"sim.mixture_weights must be {n} finite non-negative numbers "
+                              f"({', '.join(GENERATED_FAMILIES)}) with a positive sum, got {w}")
+        if not isinstance(self.randomize_physics, bool):
+            raise ConfigError(f"sim.randomize_physics must be true or false, got "
+                              f"{self.randomize_physics!r}")
+        for name, lo, hi in (("finger_friction_range", 0, 3.0), ("block_friction_range", 0, 3.0),
+                             ("density_range", 0, 20000.0), ("finger_force_range", 0, 1000.0)):
+            r = getattr(self, name)
+            if (not isinstance(r, (tuple, list)) or len(r) != 2
+                    or not all(_is_real(x) and math.isfinite(x) for x in r)
+                    or not lo < r[0] <= r[1] <= hi):
+                raise ConfigError(f"sim.{name} must be 2 finite numbers (low, high) with "
+                                  f"{lo:g} < low <= high <= {hi:g}, got {r!r}")
         _finite("sim.packed_max_gap", self.packed_max_gap, 0, None)
         if not 0 <= self.packed_max_gap < g.finger_thickness:
             raise ConfigError(f"sim.packed_max_gap must lie in [0, finger_thickness), got "

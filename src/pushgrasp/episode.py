@@ -43,6 +43,8 @@ class EpisodeRecord:
     """Blocks that left the workspace during a push."""
     family: str | None = None
     """The scene family the env drew this episode from (info["family"])."""
+    physics: dict | None = None
+    """The episode's contact physics (info["physics"]: frictions, density, finger force)."""
 
     @property
     def table_emptied(self) -> bool:
@@ -93,7 +95,8 @@ def run_episode(env, policy, seed: int, on_step=None, options: dict | None = Non
         end_reason=info["end_reason"] or CLEARED, sim_error=info["sim_error"],
         seconds=time.perf_counter() - start,
         decision_ms=1000 * decide / max(info["actions"], 1),
-        lost_by_grasp=lost[0], lost_by_push=lost[1], family=info.get("family"))
+        lost_by_grasp=lost[0], lost_by_push=lost[1], family=info.get("family"),
+        physics=info.get("physics"))
 
 
 def successful_grasps(env, policy, seed: int):

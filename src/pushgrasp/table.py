@@ -109,7 +109,7 @@ def availability(row: Row) -> str | None:
 
 
 # --------------------------------------------------------------------------- suites
-SUITES = ("pile", "dense", "packed", "challenging")
+SUITES = ("pile", "dense", "packed", "tight", "challenging")
 """The named suites of the table (any scene family of SimConfig is accepted too)."""
 SUITE_ALIASES = {"random": "pile"}
 

@@ -91,6 +91,10 @@ class VPGTrainConfig:
     """Scene family of the training scenes (config.SCENE_FAMILIES)."""
     camera: str = "exact"
     """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
+    randomize_physics: bool = True
+    """Train under per-episode randomised friction, block density and finger force
+    (SimConfig.randomize_physics and its ranges), so the agent holds at any real gripper's
+    contact; --set randomize_physics=false trains at the default physics only."""
     seed_start: int = 300_000
     gamma: float = 0.5
     optimizer: str = "adam"
@@ -119,7 +123,8 @@ class VPGTrainConfig:
     def sim(self) -> SimConfig:
         """The training scenes' SimConfig (also recorded in the model card)."""
         return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
-                         camera=self.camera).validate()
+                         camera=self.camera,
+                         randomize_physics=self.randomize_physics).validate()
 
     def validate(self) -> VPGTrainConfig:
         if self.variant not in VARIANTS:

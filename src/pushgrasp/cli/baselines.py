@@ -121,7 +121,7 @@ def add_commands(subparsers) -> None:
                                             "beside the published figures")
     s.add_argument("--episodes", type=int, default=100, help="episodes per row")
     s.add_argument("--suite", default="pile", metavar="pile|dense|packed|challenging|PATH",
-                   help="scene family (pile, dense, packed; random = pile), challenging, or a "
+                   help="scene family (pile, dense, packed, tight; random = pile), challenging, or a "
                         "folder of scene JSON files cycled in sorted order (default %(default)s)")
     s.add_argument("--workers", type=int, help="worker processes (default: all cores)")
     s.add_argument("--objects", type=int, help="blocks per random scene (default 25)")

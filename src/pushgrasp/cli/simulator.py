@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from pushgrasp.cli.common import _check_objects, _parse_floats, _parse_ints
-from pushgrasp.config import ConfigError
+from pushgrasp.config import SCENE_FAMILIES, ConfigError
 
 
 def cmd_scenes(args) -> int:
@@ -41,7 +41,7 @@ def cmd_benchmark(args) -> int:
 
 def add_commands(sub) -> None:
     p = sub.add_parser("scenes", help="pictures of a scene family: top views of a few seeds")
-    p.add_argument("--family", required=True, choices=("pile", "dense", "packed", "mixture"))
+    p.add_argument("--family", required=True, choices=SCENE_FAMILIES)
     p.add_argument("--seeds", default="1000000,1000001,1000002,1000003",
                    help="comma-separated scene seeds (default: the first four test seeds)")
     p.add_argument("--out", required=True, help="PNG file")

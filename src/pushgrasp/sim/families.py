@@ -5,7 +5,8 @@
 | ``pile`` | ``num_objects`` (25) boxes, sides 2–5 cm | dropped one by one within ``drop_radius`` (6 cm) of the centre; they spread over the 0.5 m table (today's scenes, unchanged) |
 | ``dense`` | ``num_objects`` boxes, sides 2–8 cm, at most one side > 5 cm (so every resting face has a side that fits the 6.5 cm opening) | dropped at random points of a ``dense_square`` (25 cm) square, as VPG's test piles |
 | ``packed`` | 10–``num_objects`` (≤ 25) boxes in packed clusters — rows, grids and slabs (some longer than the opening) laid edge to edge with gaps of 0–``packed_max_gap`` (5 mm, narrower than a finger), each cluster at a random yaw — plus 0–3 loose blocks | placed exactly on the table, then settled |
-| ``mixture`` | one of the three above per episode, drawn with ``mixture_weights`` (pile, dense, packed) | as that family |
+| ``tight`` | 2–4 flush clusters in which no block has a clear antipodal grasp (`tight_layout`): grids of cubes whose diagonal is wider than the opening, rows of "books" longer than the opening laid face to face, and a grid pressed against a row of books; gaps 0–``TIGHT_MAX_GAP`` (2 mm), random yaws, plus 0–2 loose blocks | placed exactly on the table, then settled |
+| ``mixture`` | one of the four above per episode, drawn with ``mixture_weights`` (pile, dense, packed, tight) | as that family |
 
 Every family is deterministic per seed: all randomness comes from the generator `reset` is given.
 """
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushgrasp.config import SCENE_FAMILIES, SimConfig
+from pushgrasp.config import GENERATED_FAMILIES, SCENE_FAMILIES, SimConfig
 
 PACKED_MIN_BLOCKS = 10
 PACKED_MAX_BLOCKS = 25
@@ -44,7 +45,7 @@ def choose_family(cfg: SimConfig, rng: np.random.Generator) -> str:
     if cfg.scene_family != "mixture":
         return cfg.scene_family
     w = np.asarray(cfg.mixture_weights, dtype=np.float64)
-    return ("pile", "dense", "packed")[int(rng.choice(3, p=w / w.sum()))]
+    return GENERATED_FAMILIES[int(rng.choice(len(w), p=w / w.sum()))]
 
 
 def dense_half_sizes(cfg: SimConfig, rng: np.random.Generator) -> np.ndarray:
@@ -166,4 +167,152 @@ def packed_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
                   np.asarray(gaps, dtype=np.float64))
 
 
-__all__ = ["SCENE_FAMILIES", "Layout", "choose_family", "dense_half_sizes", "packed_layout"]
+# --------------------------------------------------------------------------- tight
+TIGHT_MAX_GAP = 0.002
+"""Widest gap between neighbours in a tight cluster (m): VPG's and DIPN's hard cases use 0–2 mm."""
+TIGHT_CLUSTERS = (2, 4)
+"""Fewest and most clusters of a tight scene."""
+TIGHT_MAX_LOOSE = 2
+TIGHT_HEIGHT_SPREAD = 0.01
+"""Tops within a cluster differ by at most this (m), less than a grasp's depth below the top
+(2 cm), so a finger always lands on a neighbour rather than passing over it."""
+BOOK_THICKNESS = (0.034, 0.045)
+"""Thickness of a "book" (m): one fits the opening, two side by side (≥ 6.8 cm) do not."""
+FIT_MARGIN = 0.0025
+"""Free space (m) the check of `blocked` asks for on each side of a finger, and the least by which
+a block must be narrower than the opening to fit (the clearance margin of the grasp agent)."""
+
+
+def cube_min_side(cfg: SimConfig) -> float:
+    """Side of a cube whose diagonal is wider than the opening (no grasp across its corners)."""
+    return cfg.gripper.max_opening / np.sqrt(2) + 0.002
+
+
+def _tight_cluster(rng: np.random.Generator, cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, list]:
+    """One flush cluster in its own frame: half sizes (n, 3), centres (n, 2), gaps laid."""
+    g, opening = TIGHT_MAX_GAP, cfg.gripper.max_opening
+    s_lo = cube_min_side(cfg)
+    s_hi = max(cfg.block_max_side, s_lo + 0.001)
+    kind = rng.choice(["cubes", "books", "pressed"])
+    h0 = rng.uniform(0.03, 0.045)
+    halves, centres, gaps = [], [], []
+
+    def grid(rows, cols, s, x_start=0.0):
+        gx, gy = rng.uniform(0, g, size=cols - 1), rng.uniform(0, g, size=rows - 1)
+        gaps.extend(list(gx) + list(gy))
+        xs = x_start + np.concatenate([[0.0], np.cumsum(s + gx)])
+        ys = np.concatenate([[0.0], np.cumsum(s + gy)])
+        ys -= ys.mean()
+        for yy in ys:
+            for xx in xs:
+                halves.append([s / 2, s / 2, h0 / 2])
+                centres.append([xx + s / 2, yy])
+        return xs[-1] + s
+
+    def books(n, length, x):
+        for i in range(n):
+            if i or x > 0:
+                gap = rng.uniform(0, g)
+                gaps.append(gap)
+                x += gap
+            w = rng.uniform(*BOOK_THICKNESS)
+            h = rng.uniform(h0, h0 + TIGHT_HEIGHT_SPREAD)
+            halves.append([w / 2, length / 2, h / 2])
+            centres.append([x + w / 2, 0.0])
+            x += w
+        return x
+
+    if kind == "cubes":
+        grid(int(rng.integers(2, 4)), int(rng.integers(2, 4)), rng.uniform(s_lo, s_hi))
+    elif kind == "books":
+        books(int(rng.integers(3, 6)), rng.uniform(opening + 0.008, 0.10), 0.0)
+    else:  # a 2 × 2 grid with books pressed against its side, no longer than the grid
+        s = rng.uniform(s_lo, s_hi)
+        end = grid(2, 2, s)
+        books(int(rng.integers(2, 4)), rng.uniform(opening + 0.008, 2 * s), end)
+    halves, centres = np.asarray(halves), np.asarray(centres)
+    centres -= centres.mean(axis=0)
+    return halves, centres, gaps
+
+
+def blocked(halves: np.ndarray, centres: np.ndarray, i: int, cfg: SimConfig) -> bool:
+    """Whether block i of one cluster (axis-aligned in the cluster frame) has no clear antipodal
+    grasp: closing along either of its faces' axes, it is wider than the opening, or every
+    placement of the two fingers (centre and lateral position in 1 mm steps, both fingers outside
+    the block) puts a finger, widened by FIT_MARGIN, over a neighbour whose top is within the
+    grasp's depth of block i's top."""
+    gr = cfg.gripper
+    o, t, w, m = gr.max_opening, gr.finger_thickness, gr.finger_width, FIT_MARGIN
+    lo, hi = centres - halves[:, :2], centres + halves[:, :2]
+    tops = 2 * halves[:, 2]
+    others = [k for k in range(len(halves))
+              if k != i and tops[k] > tops[i] - gr.grasp_depth - 0.003]
+    if not others:
+        return not any(hi[i, ax] - lo[i, ax] <= o - 2 * m for ax in (0, 1))
+    ok, ko = np.asarray(others), None
+    for ax in (0, 1):
+        if hi[i, ax] - lo[i, ax] > o - 2 * m:
+            continue
+        lat = 1 - ax
+        c = np.arange(hi[i, ax] - o / 2, lo[i, ax] + o / 2 + 1e-9, 0.001)[:, None, None]
+        y = np.arange(lo[i, lat], hi[i, lat] + 1e-9, 0.001)[None, :, None]
+        ko = (lo[ok, lat] < y + w / 2 + m) & (y - w / 2 - m < hi[ok, lat])  # (1, Y, K)
+        left = (c - o / 2 - t - m < hi[ok, ax]) & (lo[ok, ax] < c - o / 2 + m)  # (C, 1, K)
+        right = (c + o / 2 - m < hi[ok, ax]) & (lo[ok, ax] < c + o / 2 + t + m)
+        if not ((left | right) & ko).any(axis=2).all():
+            return False
+    return True
+
+
+def tight_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
+    """2–4 tight clusters at random yaws and places, plus 0–2 loose blocks; see the module
+    table. Every clustered block is `blocked` (checked here; a cluster that fails is drawn anew)."""
+    limit = cfg.workspace_size / 2 - EDGE_CLEARANCE
+    n_clusters = int(rng.integers(TIGHT_CLUSTERS[0], TIGHT_CLUSTERS[1] + 1))
+    loose = int(rng.integers(0, TIGHT_MAX_LOOSE + 1))
+    halves, poses, cluster, gaps, discs = [], [], [], [], []
+
+    def free_spot(radius: float):
+        for _ in range(200):
+            xy = rng.uniform(-(limit - radius), limit - radius, size=2)
+            if all(np.hypot(*(xy - d[:2])) > radius + d[2] + CLUSTER_CLEARANCE for d in discs):
+                return xy
+        return None
+
+    misses = 0
+    while len(discs) < n_clusters and misses < 50 and len(halves) < cfg.num_objects:
+        h, c, gp = _tight_cluster(rng, cfg)
+        if (len(halves) + len(h) > cfg.num_objects
+                or not all(blocked(h, c, i, cfg) for i in range(len(h)))):
+            misses += 1
+            continue
+        radius = _radius(h, c)
+        xy = free_spot(radius)
+        if xy is None:
+            misses += 1
+            continue
+        yaw = rng.uniform(-np.pi, np.pi)
+        rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        k = len(discs)
+        for hh, cc in zip(h, c):
+            halves.append(hh)
+            poses.append(np.concatenate([xy + rot @ cc, [hh[2]], _yaw_quat(yaw)]))
+            cluster.append(k)
+        gaps += gp
+        discs.append(np.array([*xy, radius]))
+    for _ in range(min(loose, cfg.num_objects - len(halves))):
+        hh = rng.uniform(cfg.block_min_side, cfg.block_max_side, size=3) / 2
+        radius = float(np.linalg.norm(hh[:2]))
+        xy = free_spot(radius)
+        if xy is None:
+            break
+        halves.append(hh)
+        poses.append(np.concatenate([xy, [hh[2]], _yaw_quat(rng.uniform(-np.pi, np.pi))]))
+        cluster.append(-1)
+        discs.append(np.array([*xy, radius]))
+    return Layout(np.asarray(halves), np.asarray(poses), np.asarray(cluster),
+                  np.asarray(gaps, dtype=np.float64))
+
+
+__all__ = ["SCENE_FAMILIES", "Layout", "blocked", "choose_family", "dense_half_sizes",
+           "packed_layout", "tight_layout"]

@@ -92,7 +92,7 @@ def grasp(scene: Scene, heightmap: np.ndarray, pixel, theta: float) -> GraspOutc
     _move(scene, np.array([x, y, tip, yaw, opened, opened]), (start_z - tip) / g.speed, 0.02)
     # close at the fingers' top speed, then hold until the servos have settled (time constant
     # finger_damping / kp)
-    close_s = g.finger_travel / (g.finger_force / g.finger_damping)
+    close_s = g.finger_travel / (scene.physics.finger_force / g.finger_damping)
     settle_s = 0.04 + 3 * g.finger_damping / g.finger_kp
     _move(scene, np.array([x, y, tip, yaw, -0.01, -0.01]), close_s, settle_s)
     _move(scene, np.array([x, y, g.lift_height, yaw, -0.01, -0.01]),

@@ -14,7 +14,8 @@ import mujoco
 import numpy as np
 
 from pushgrasp.config import SimConfig, replace
-from pushgrasp.sim.families import choose_family, dense_half_sizes, packed_layout
+from pushgrasp.sim.families import choose_family, dense_half_sizes, packed_layout, tight_layout
+from pushgrasp.sim.physics import ContactPhysics, episode_physics
 
 
 class SimError(RuntimeError):
@@ -46,9 +47,15 @@ def _hsv_to_rgb(h, s, v) -> np.ndarray:
     return table[np.arange(len(h)), i]
 
 
-def build_mjcf(cfg: SimConfig, blocks: BlockSet) -> str:
-    """MJCF text of the table, the floating gripper and the blocks (DESIGN.md contact settings)."""
+def build_mjcf(cfg: SimConfig, blocks: BlockSet, physics: ContactPhysics | None = None) -> str:
+    """MJCF text of the table, the floating gripper and the blocks (DESIGN.md contact settings).
+
+    Friction: between geoms of equal contact priority MuJoCo takes the larger of the two
+    coefficients, and with unequal priorities the higher-priority geom's. The fingers have
+    priority 1, so a finger–block contact has exactly physics.finger_friction; the blocks and
+    the table share physics.block_friction, so block–block and block–table contacts have it."""
     g = cfg.gripper
+    ph = physics or ContactPhysics.from_config(cfg)
     t, w, length = g.finger_thickness, g.finger_width, g.finger_length
     palm_half_x = g.max_opening / 2 + t
     block_xml = "\n".join(
@@ -64,14 +71,14 @@ def build_mjcf(cfg: SimConfig, blocks: BlockSet) -> str:
   </option>
   <default>
     <geom condim="4" solref="0.004 1" solimp="0.95 0.99 0.001"/>
-    <default class="block"><geom type="box" density="{cfg.block_density}"
-      friction="{cfg.block_friction} 0.005 0.0001"/></default>
-    <default class="finger"><geom type="box" friction="{g.finger_friction} 0.005 0.0001"
-      group="3" mass="0.05"/></default>
+    <default class="block"><geom type="box" density="{ph.block_density}"
+      friction="{ph.block_friction} 0.005 0.0001"/></default>
+    <default class="finger"><geom type="box" friction="{ph.finger_friction} 0.005 0.0001"
+      priority="1" group="3" mass="0.05"/></default>
   </default>
   <worldbody>
     <geom name="table" type="plane" size="5 5 0.1" rgba="0.55 0.55 0.58 1"
-      friction="{cfg.block_friction} 0.005 0.0001"/>
+      friction="{ph.block_friction} 0.005 0.0001"/>
     <body name="gripper" pos="0 0 0" gravcomp="1">
       <joint name="gx" type="slide" axis="1 0 0" damping="50"/>
       <joint name="gy" type="slide" axis="0 1 0" damping="50"/>
@@ -100,9 +107,9 @@ def build_mjcf(cfg: SimConfig, blocks: BlockSet) -> str:
     <position name="gy" joint="gy" kp="3000" ctrlrange="-5 5" forcerange="-60 60"/>
     <position name="gz" joint="gz" kp="3000" ctrlrange="-1 5" forcerange="-40 40"/>
     <position name="gyaw" joint="gyaw" kp="300" ctrlrange="-20 20"/>
-    <position name="finger_l" joint="finger_l" kp="{g.finger_kp}" forcerange="-{g.finger_force} {g.finger_force}"
+    <position name="finger_l" joint="finger_l" kp="{g.finger_kp}" forcerange="-{ph.finger_force} {ph.finger_force}"
       ctrlrange="-0.01 {g.finger_travel}"/>
-    <position name="finger_r" joint="finger_r" kp="{g.finger_kp}" forcerange="-{g.finger_force} {g.finger_force}"
+    <position name="finger_r" joint="finger_r" kp="{g.finger_kp}" forcerange="-{ph.finger_force} {ph.finger_force}"
       ctrlrange="-0.01 {g.finger_travel}"/>
   </actuator>
 </mujoco>
@@ -126,7 +133,9 @@ class Scene:
         self.family = "pile"
         """Family of the current scene (sim.families), or "given" for blocks placed by the caller."""
         self.layout = None
-        """The packed layout (clusters, gaps) of the current scene, if packed."""
+        """The packed or tight layout (clusters, gaps) of the current scene, if one."""
+        self.physics = ContactPhysics.from_config(self.cfg)
+        """The contact physics of the current episode (sim.physics)."""
 
     # ----------------------------------------------------------------- construction
     def reset(self, rng: np.random.Generator, blocks: BlockSet | None = None,
@@ -137,6 +146,7 @@ class Scene:
         A drop whose physics blows up is redone (the generator moves on, so a seed still
         determines the outcome); SimError is raised after `attempts` failures.
         """
+        self.physics = episode_physics(self.cfg, rng)
         for attempt in range(attempts):
             try:
                 return self._reset_once(rng, blocks, poses)
@@ -151,13 +161,13 @@ class Scene:
             k = self.cfg.num_objects
             half = dense_half_sizes(self.cfg, rng)
             blocks, square = BlockSet(half, BlockSet.sample(self.cfg, rng).rgb[:k]), self.cfg.dense_square
-        elif self.family == "packed":
-            layout = packed_layout(self.cfg, rng)
+        elif self.family in ("packed", "tight"):
+            layout = (packed_layout if self.family == "packed" else tight_layout)(self.cfg, rng)
             rgb = BlockSet.sample(replace(self.cfg, num_objects=len(layout.half_sizes)), rng).rgb
             blocks, poses = BlockSet(layout.half_sizes, rgb), layout.poses
             self.layout = layout
         self.blocks = blocks if blocks is not None else BlockSet.sample(self.cfg, rng)
-        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.cfg, self.blocks))
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.cfg, self.blocks, self.physics))
         self.data = mujoco.MjData(self.model)
         k = len(self.blocks.half_sizes)
         self.active = np.zeros(k, dtype=bool)

@@ -48,13 +48,18 @@ class CollectConfig:
     """Scene family of the collection scenes (config.SCENE_FAMILIES)."""
     camera: str = "exact"
     """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
+    randomize_physics: bool = True
+    """Train under per-episode randomised friction, block density and finger force
+    (SimConfig.randomize_physics and its ranges), so the agent holds at any real gripper's
+    contact; --set randomize_physics=false trains at the default physics only."""
     executor: str = "auto"
     """Where the episodes run (executors.EXECUTORS: inprocess, processes, ray); "auto" is one
     process for one worker, else local processes (``--set executor=ray`` scales out)."""
 
     def sim(self) -> SimConfig:
         return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
-                         camera=self.camera).validate()
+                         camera=self.camera,
+                         randomize_physics=self.randomize_physics).validate()
 
     def validate(self) -> CollectConfig:
         if self.episodes <= 0:

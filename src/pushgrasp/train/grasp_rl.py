@@ -51,6 +51,10 @@ class GraspRLConfig:
     """Scene family of the training scenes (config.SCENE_FAMILIES)."""
     camera: str = "exact"
     """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
+    randomize_physics: bool = True
+    """Train under per-episode randomised friction, block density and finger force
+    (SimConfig.randomize_physics and its ranges), so the agent holds at any real gripper's
+    contact; --set randomize_physics=false trains at the default physics only."""
     warmup: int = 64
     """Grasps collected before updates start."""
     batch_size: int = 32
@@ -77,7 +81,8 @@ class GraspRLConfig:
     def sim(self) -> SimConfig:
         """The training scenes' SimConfig (also recorded in the model card)."""
         return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
-                         camera=self.camera).validate()
+                         camera=self.camera,
+                         randomize_physics=self.randomize_physics).validate()
 
     def validate(self):
         if self.grasps < 0 or self.batch_size <= 0:

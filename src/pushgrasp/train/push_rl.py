@@ -63,6 +63,10 @@ class PushRLConfig:
     """Scene family of the training scenes (config.SCENE_FAMILIES)."""
     camera: str = "exact"
     """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
+    randomize_physics: bool = True
+    """Train under per-episode randomised friction, block density and finger force
+    (SimConfig.randomize_physics and its ranges), so the agent holds at any real gripper's
+    contact; --set randomize_physics=false trains at the default physics only."""
 
     warmup: int = 16
     batch_size: int = 32
@@ -82,7 +86,8 @@ class PushRLConfig:
     def sim(self) -> SimConfig:
         """The training scenes' SimConfig (also recorded in the model card)."""
         return SimConfig(num_objects=self.objects, scene_family=self.scene_family,
-                         camera=self.camera).validate()
+                         camera=self.camera,
+                         randomize_physics=self.randomize_physics).validate()
 
     def validate(self):
         if not 0.0 <= self.threshold <= 1.0:
