@@ -7,7 +7,7 @@
 | Reward | 1 for a successful grasp, else 0 (the learning agents compute their own shaped rewards from `info`). |
 | Terminated | every block is off the table (grasped or lost). |
 | Truncated | `max_consecutive_failures` failed grasps in a row, the action cap `ceil(actions_per_object × num_objects) + max_consecutive_failures`, or a physics blow-up (`info["sim_error"]`). |
-| Info | `grasp_success`, `is_success` (table cleared), `primitive`, counts `grasps`, `successes`, `pushes`, `actions`, `picked`, `lost`, `consecutive_failures`, `end_reason`, `sim_error`, `push_aborted` (after a step: the guarded push descent touched a block early and the push was called off), and `blocks`: ground truth of the blocks on the table (`ids`, `pixel` (n, 2) centre pixels, `yaw` closing yaw across the narrower side, `height` top above the table, `half_sizes`, `top_view` (H, W) index into these of the block each pixel sees, −1 for table), `family`, the scene family of the episode, and `physics`: the episode's contact physics (`finger_friction`, `block_friction`, `block_density`, `finger_force`; drawn per episode with `sim.randomize_physics`). |
+| Info | `grasp_success`, `is_success` (table cleared), `primitive`, counts `grasps`, `successes`, `pushes`, `actions`, `picked`, `lost`, `consecutive_failures`, `end_reason`, `sim_error`, `push_aborted` (after a step: the guarded push descent touched a block early and the push was called off), and `blocks`: ground truth of the blocks on the table (`ids`, `pixel` (n, 2) centre pixels, `yaw` closing yaw across the narrower side, `height` top above the table, `half_sizes`, `rot` (n, 3, 3) orientations (columns: the block's axes), `top_view` (H, W) index into these of the block each pixel sees, −1 for table), `family`, the scene family of the episode, and `physics`: the episode's contact physics (`finger_friction`, `block_friction`, `block_density`, `finger_force`; drawn per episode with `sim.randomize_physics`). |
 | Scenes | `sim.scene_family`: `pile` (25 boxes of 2–5 cm dropped near the centre; the default), `dense` (25 boxes of 2–8 cm dropped into a 25 cm square), `packed` (rows, grids and slabs laid edge to edge with 0–5 mm gaps at random yaws, plus a few loose blocks; placed, then settled) `tight` (flush grids of cubes and rows of books in which no block has a clear antipodal grasp until something is pushed) or `mixture` (one of the four per episode, `sim.mixture_weights`); see `pushgrasp.sim.families`. Gymnasium ids `pushgrasp/Clutter-v0` (= `Pile-v0`), `Dense-v0`, `Packed-v0`, `Tight-v0`, `Mixture-v0`. |
 | Arguments | `num_objects` (25), `sim` (a `SimConfig`), `episode` (an `EpisodeConfig`), `render_mode` ("rgb_array"). |
 
@@ -306,7 +306,7 @@ class ClutterEnv(gym.Env):
         tops = self.scene.block_tops()[ids]
         return {"ids": ids, "pixel": world_to_pixel_index(pos[:, :2], self.sim_cfg),
                 "xy": pos[:, :2], "yaw": closing_yaw(rot, half), "height": tops,
-                "half_sizes": half, "top_view": self.camera.top_boxes(pos, rot, half)}
+                "half_sizes": half, "rot": rot, "top_view": self.camera.top_boxes(pos, rot, half)}
 
     def _info(self, grasp_success: bool, primitive, end_reason=None, sim_error=None) -> dict:
         c = self._counts

@@ -102,7 +102,9 @@ def run_episode(env, policy, seed: int, on_step=None, options: dict | None = Non
 def successful_grasps(env, policy, seed: int):
     """Play one episode; return (heightmaps, pixels, yaws, actions, successes): the heightmap
     before each successful grasp with its pixel and yaw — an oracle's training data
-    (train/collect, and the executors' "collect" job)."""
+    (train/collect, and the executors' "collect" job). A grasp the oracle itself reported as
+    a fallback (``policy.found`` False: no antipodal grasp was there, agents.oracle) is no
+    label even when it held, so the labels teach only grasps that hold at a real friction."""
     hms, pix, yaws = [], [], []
     seen = {}
 
@@ -110,7 +112,7 @@ def successful_grasps(env, policy, seed: int):
         seen["heightmap"] = obs["heightmap"]
 
     def after(obs, action, info):
-        if info["grasp_success"]:
+        if info["grasp_success"] and getattr(policy, "found", True):
             hms.append(seen["heightmap"])
             pix.append(np.rint(action["pixel"]).astype(np.int16))
             yaws.append(float(action["angle"][0]))
