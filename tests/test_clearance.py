@@ -7,7 +7,7 @@ from pushgrasp import scenes
 from pushgrasp.agents import clearance
 from pushgrasp.agents.grasp import DualBranchGraspPolicy
 from pushgrasp.agents.oracle import FreeSideOraclePolicy, OraclePolicy
-from pushgrasp.config import SimConfig
+from pushgrasp.config import SimConfig, replace
 from pushgrasp.env import ClutterEnv
 from pushgrasp.geometry import world_to_pixel_index
 from pushgrasp.models import GraspNets
@@ -145,17 +145,23 @@ def test_gate_pushes_when_no_grasp_is_clear_whatever_q():
     assert system.act({"heightmap": hm}, {})["primitive"] == 0
 
 
-def _first_grasp(policy, scene_name):
+def _first_grasp(policy, scene_name, mu=None):
     sc = scenes.load(scene_name)
-    env = ClutterEnv(num_objects=len(sc["blocks"]))
+    sim = SimConfig(num_objects=len(sc["blocks"]))
+    if mu is not None:
+        sim = replace(sim, block_friction=mu, gripper=replace(sim.gripper, finger_friction=mu))
+    env = ClutterEnv(sim=sim)
     obs, info = env.reset(seed=0, options={"scene": scenes.scene_options(sc)})
     _, _, _, _, info = env.step(policy.act(obs, info))
     return info["grasp_success"]
 
 
-def test_free_side_oracle_lifts_from_a_touching_grid_where_the_paper_oracle_fails():
-    assert _first_grasp(FreeSideOraclePolicy(), "grid_3x3")
-    assert not _first_grasp(OraclePolicy(), "grid_3x3")
+def test_touching_grid_has_no_antipodal_grasp_and_its_corner_grasp_needs_high_friction():
+    oracle = FreeSideOraclePolicy()
+    assert _first_grasp(oracle, "grid_3x3", mu=1.5)  # across a corner cube's corners
+    assert not oracle.found  # ... which the oracle says is no antipodal grasp
+    assert not _first_grasp(FreeSideOraclePolicy(), "grid_3x3", mu=0.5)
+    assert not _first_grasp(OraclePolicy(), "grid_3x3", mu=1.5)  # a finger on the neighbour
 
 
 @pytest.fixture

@@ -78,10 +78,11 @@ def test_dense_blocks_fit_the_opening_on_every_face():
 def test_mixture_draws_every_family_and_gym_ids_pick_theirs():
     env = family_env("mixture")
     seen = set()
-    for seed in range(12):
+    for seed in range(16):
         env.scene.reset(np.random.default_rng(seed))
         seen.add(env.scene.family)
-    assert seen == {"pile", "dense", "packed"}
+    assert seen == {"pile", "dense", "packed", "tight"}
+    assert gym.make("pushgrasp/Tight-v0").unwrapped.sim_cfg.scene_family == "tight"
     packed = gym.make("pushgrasp/Packed-v0").unwrapped
     assert packed.sim_cfg.scene_family == "packed"
     assert gym.make("pushgrasp/Clutter-v0").unwrapped.sim_cfg.scene_family == "pile"
@@ -91,6 +92,6 @@ def test_bad_family_settings_name_the_field():
     with pytest.raises(ConfigError, match="scene_family"):
         SimConfig(scene_family="heap").validate()
     with pytest.raises(ConfigError, match="mixture_weights"):
-        SimConfig(mixture_weights=(0.0, 0.0, 0.0)).validate()
+        SimConfig(mixture_weights=(0.0, 0.0, 0.0, 0.0)).validate()
     with pytest.raises(ConfigError, match="packed_max_gap"):
         SimConfig(packed_max_gap=0.02).validate()

@@ -218,7 +218,9 @@ CONFIG_CASES = {
     "heightmap_size=100000": ["sim.heightmap_size"],
     "camera=kinect": ["sim.camera"],
     "scene_family=heap": ["sim.scene_family"],
-    "mixture_weights=1,nan,1": ["sim.mixture_weights"],
+    "mixture_weights=1,nan,1,1": ["sim.mixture_weights"],
+    "mixture_weights=1,1,1": ["sim.mixture_weights"],
+    "finger_friction_range=1.2,0.4": ["sim.finger_friction_range"],
     "num_objects=2.5": ["num_objects", "integer"],
 }
 
@@ -401,10 +403,10 @@ def test_sim_parses_bools_strings_and_tuples():
     from pushgrasp.cli import _parse_sim
     from pushgrasp.overrides import parse_value
 
-    cfg = _parse_sim(["scene_family=dense", "camera=projected", "mixture_weights=0.1,0.2,0.7",
+    cfg = _parse_sim(["scene_family=dense", "camera=projected", "mixture_weights=0.1,0.2,0.3,0.4",
                       "gripper.home=0.6,-0.6,0.3", "timestep=0.001"])["sim"]
     assert cfg.scene_family == "dense" and cfg.camera == "projected"
-    assert cfg.mixture_weights == (0.1, 0.2, 0.7) and cfg.gripper.home == (0.6, -0.6, 0.3)
+    assert cfg.mixture_weights == (0.1, 0.2, 0.3, 0.4) and cfg.gripper.home == (0.6, -0.6, 0.3)
     assert parse_value("x", False, "True") is True and parse_value("x", True, "off") is False
     with pytest.raises(ConfigError, match="true or false"):
         parse_value("x", False, "maybe")
