@@ -24,9 +24,9 @@ def _tilt_rot(tilt: float) -> np.ndarray:  # about the block's y axis
 
 def test_rejects_a_corner_grasp_of_a_cube_and_accepts_face_grasps():
     cube = np.array([[0.02, 0.02, 0.02]])
-    yaws = np.array([0.0, np.deg2rad(20), np.deg2rad(30), np.pi / 4, np.pi / 2])
+    yaws = np.array([0.0, np.deg2rad(15), np.deg2rad(25), np.pi / 4, np.pi / 2])
     ok = antipodal.antipodal(_yaw_rot(0.0)[None], cube, yaws, CFG)[0]
-    assert ok.tolist() == [True, True, False, False, True]  # atan(0.5) = 26.6°
+    assert ok.tolist() == [True, True, False, False, True]  # atan(0.35) = 19.3°
     # at μ = 1.5 (56°) the corner grasp would pass: the test is what refuses it
     assert antipodal.antipodal(_yaw_rot(0.0)[None], cube, yaws, CFG, mu=1.5)[0].all()
 

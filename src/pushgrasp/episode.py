@@ -100,7 +100,7 @@ def run_episode(env, policy, seed: int, on_step=None, options: dict | None = Non
 
 
 def successful_grasps(env, policy, seed: int):
-    """Play one episode; return (heightmaps, pixels, yaws, actions, successes): the heightmap
+    """Play one episode; return (heightmaps, pixels, yaws, actions, successful grasps): the heightmap
     before each successful grasp with its pixel and yaw — an oracle's training data
     (train/collect, and the executors' "collect" job). A grasp the oracle itself reported as
     a fallback (``policy.found`` False: no antipodal grasp was there, agents.oracle) is no
@@ -118,4 +118,4 @@ def successful_grasps(env, policy, seed: int):
             yaws.append(float(action["angle"][0]))
 
     record = run_episode(env, policy, int(seed), on_step=after, before_step=before)
-    return hms, pix, yaws, record.actions, len(hms)
+    return hms, pix, yaws, record.actions, record.successes

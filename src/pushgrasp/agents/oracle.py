@@ -24,6 +24,18 @@ class OraclePolicy:
         return make_action(0, blocks["pixel"][i], float(blocks["yaw"][i]))
 
 
+FACE_WEIGHT = 0.5
+"""Score lost per friction cone of angle between the closing axis and the face normal: grasps
+near the cone's edge slipped (on validation piles at μ = 0.5 the oracle's failed grasps closed
+21–25° off the faces with the earlier weight of 0.02), so the face-aligned grasp wins unless it
+is far less robust to a pixel or yaw of error."""
+
+CENTRE_WEIGHT = 0.02
+"""Score lost per pixel between the grasp and the block's centre pixel: a closing line far from
+the centre of mass twists the block between the pads, which slips at low friction (failed grasps
+on validation piles at μ = 0.5 sat 4–5 px off the centre with the earlier 0.001)."""
+
+
 class FreeSideOraclePolicy(OraclePolicy):
     """An oracle that knows which sides of a block are free and grasps antipodally.
 
@@ -33,7 +45,8 @@ class FreeSideOraclePolicy(OraclePolicy):
     whose fingers are clear (`clearance.clear_maps`), stay clear under a pixel and a yaw step of
     error (`clearance.robustness`), and close inside the friction cone of the block's faces at
     ``antipodal_mu`` (`agents.antipodal`; None skips that test, the earlier oracle): the most
-    robust, then the one closest to a face normal, then nearest the block's centre. A block with
+    robust, closest to a face normal (FACE_WEIGHT) and nearest the block's centre (CENTRE_WEIGHT),
+    with no other block between the open fingers (`antipodal.alone_between_fingers`). A block with
     no such grasp is passed over for the next tallest. If none has one, ``found`` is False after
     `act` — collection then keeps no label from that step and records the scene as one where a
     grasp cannot hold — and the grasp is the best clear one, else the paper oracle's. Never
@@ -81,13 +94,20 @@ class FreeSideOraclePolicy(OraclePolicy):
             self.antipodal_mu)
         order = np.argsort(-blocks["height"])
         self.found = True
+        hm = np.asarray(obs["heightmap"], dtype=np.float32)
         for i in order:
             on_block = blocks["top_view"] == i
             best = np.where(on_block[None] & good[i][:, None, None], score, 0.0)
             if best.max() <= 0:
                 continue
-            return self._pick(best - 0.02 * off_face[i][:, None, None], blocks["pixel"][i],
-                              rows, cols)
+            r, c = np.nonzero(on_block)
+            alone = antipodal.alone_between_fingers(hm, blocks["top_view"], i, r, c,
+                                                    clearance.angles(), self.cfg)
+            best[:, r, c] *= alone
+            if best.max() <= 0:
+                continue
+            return self._pick(best, blocks["pixel"][i], rows, cols,
+                              FACE_WEIGHT * off_face[i][:, None, None])
         self.found = False
         for i in order:  # no antipodal grasp anywhere: the best clear one
             best = np.where((blocks["top_view"] == i)[None], score, 0.0)
@@ -96,9 +116,11 @@ class FreeSideOraclePolicy(OraclePolicy):
         return super().act(obs, info)  # nothing clear (or no block): the paper oracle's
 
     @staticmethod
-    def _pick(score: np.ndarray, centre, rows, cols) -> dict:
+    def _pick(score: np.ndarray, centre, rows, cols, penalty=0.0) -> dict:
+        """The grasp of highest score less the penalties, among those with a positive score."""
         from pushgrasp.agents import clearance
 
         dist = np.hypot(rows - centre[0], cols - centre[1])
-        k, r, c = np.unravel_index(int(np.argmax(score - 1e-3 * dist[None])), score.shape)
+        value = np.where(score > 0, score - penalty - CENTRE_WEIGHT * dist[None], -np.inf)
+        k, r, c = np.unravel_index(int(np.argmax(value)), score.shape)
         return make_action(0, (r, c), float(clearance.angles()[k]))
