@@ -8,10 +8,17 @@ import torch
 from torch.nn import functional as F
 
 from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError
-from pushgrasp.models import GraspNets
+from pushgrasp.geometry import encode_grasp_angle
+from pushgrasp.models import GraspNets, normalize_heights
 from pushgrasp.train.collect import CollectConfig, collect, load_dataset
 from pushgrasp.train.grasp_rl import angle_batch
-from pushgrasp.train.pretrain import PretrainConfig, d4_transform, evaluate_split, pretrain
+from pushgrasp.train.pretrain import (
+    PretrainConfig,
+    crop_batch,
+    d4_transform,
+    evaluate_split,
+    pretrain,
+)
 from pushgrasp.train.replay import ReplayBuffer, grasp_fields
 from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config, polyak
 
@@ -129,6 +136,36 @@ def test_pretraining_lowers_pixel_loss_on_synthetic_data():
     assert after["pixel_error_px"] < before["pixel_error_px"]
 
 
+def test_blocked_states_teach_the_critic_that_no_grasp_holds_there():
+    data = _synthetic()
+    rng = np.random.default_rng(1)
+    m = 16
+    bh = np.zeros((m, 100, 100), np.float32)
+    for i in range(m):  # a flush row of three tall blocks: nothing between them for a finger
+        r, c = rng.integers(30, 70, 2)
+        bh[i, r - 4:r + 4, c - 12:c + 12] = 0.045
+    data.update(blocked_heightmap=bh, blocked_pixel=np.tile([[50, 50]], (m, 1)).astype(np.int16),
+                blocked_yaw=np.zeros(m, np.float32))
+    data["blocked_pixel"][:] = [[int(np.argwhere(b > 0)[40][0]), int(np.argwhere(b > 0)[40][1])]
+                                for b in bh]
+
+    def q_blocked(blocked_batch):
+        torch.manual_seed(0)
+        cfg = PretrainConfig(epochs=10, batch_size=8, lr=3e-3, val_fraction=0.0,
+                             blocked_batch=blocked_batch)
+        nets, metrics = pretrain(data, cfg, nets=GraspNets(), progress=False, log=lambda *_: None)
+        patch = normalize_heights(crop_batch(torch.as_tensor(bh), data["blocked_pixel"]))
+        with torch.no_grad():
+            q1, q2 = nets.critic(patch, torch.as_tensor(encode_grasp_angle(np.zeros(m)),
+                                                        dtype=torch.float32))
+        return float(torch.minimum(q1, q2).mean()), metrics
+
+    with_blocked, metrics = q_blocked(8)
+    without, _ = q_blocked(0)
+    assert metrics["blocked_states"] == m
+    assert with_blocked < without - 0.2  # (0.49 against 0.74 here, after 30 steps)
+
+
 def test_d4_transform_keeps_pixel_on_the_block():
     data = _synthetic(4)
     for k in range(4):
@@ -166,7 +203,8 @@ def test_tiny_physics_run_of_collect_and_grasp_rl(tmp_path):
     out = str(tmp_path / "d.npz")
     meta = collect(CollectConfig(episodes=2, workers=1, num_objects=1), out, progress=False)
     data = load_dataset(out)
-    assert meta["attempts"] >= 1 and len(data["yaw"]) == meta["successes"]
+    assert meta["attempts"] >= 1 and len(data["yaw"]) == meta["examples"] == meta["successes"]
+    assert data["blocked_heightmap"].shape == (0, 100, 100)  # a lone block always has a grasp
     assert data["meta"]["seed_range"] == [0, 2]
 
     cfg = GraspRLConfig(grasps=3, num_objects=1, warmup=2, batch_size=4, position_batch=2,

@@ -100,22 +100,30 @@ def run_episode(env, policy, seed: int, on_step=None, options: dict | None = Non
 
 
 def successful_grasps(env, policy, seed: int):
-    """Play one episode; return (heightmaps, pixels, yaws, actions, successful grasps): the heightmap
-    before each successful grasp with its pixel and yaw — an oracle's training data
-    (train/collect, and the executors' "collect" job). A grasp the oracle itself reported as
-    a fallback (``policy.found`` False: no antipodal grasp was there, agents.oracle) is no
-    label even when it held, so the labels teach only grasps that hold at a real friction."""
+    """Play one episode; return (heightmaps, pixels, yaws, actions, successful grasps, blocked):
+    the heightmap before each successful grasp with its pixel and yaw — an oracle's training
+    data (train/collect, and the executors' "collect" job). A grasp the oracle itself reported
+    as a fallback (``policy.found`` False: no antipodal grasp was there, agents.oracle) is no
+    label even when it held, so the labels teach only grasps that hold at a real friction;
+    those states go to ``blocked`` instead, as (heightmaps, pixels, yaws) of the fallback grasps:
+    scenes where a grasp cannot hold, which teach the critic, and so the gate, when to push."""
     hms, pix, yaws = [], [], []
+    b_hms, b_pix, b_yaws = [], [], []
     seen = {}
 
     def before(obs, info):
         seen["heightmap"] = obs["heightmap"]
 
     def after(obs, action, info):
-        if info["grasp_success"] and getattr(policy, "found", True):
+        pixel = np.rint(action["pixel"]).astype(np.int16)
+        if not getattr(policy, "found", True):
+            b_hms.append(seen["heightmap"])
+            b_pix.append(pixel)
+            b_yaws.append(float(action["angle"][0]))
+        elif info["grasp_success"]:
             hms.append(seen["heightmap"])
-            pix.append(np.rint(action["pixel"]).astype(np.int16))
+            pix.append(pixel)
             yaws.append(float(action["angle"][0]))
 
     record = run_episode(env, policy, int(seed), on_step=after, before_step=before)
-    return hms, pix, yaws, record.actions, record.successes
+    return hms, pix, yaws, record.actions, record.successes, (b_hms, b_pix, b_yaws)

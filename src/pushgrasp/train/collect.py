@@ -16,6 +16,8 @@ Scenes use seeds ``seed_start .. seed_start + episodes - 1``, all below
 | ``pixel`` | (N, 2) int16 | oracle (row, col) |
 | ``yaw`` | (N,) float32 | oracle closing yaw (rad, mod π) |
 | ``seed`` | (N,) int64 | scene seed each example came from |
+| ``blocked_heightmap`` | (M, 100, 100) float32 | states where the oracle found no antipodal grasp |
+| ``blocked_pixel``, ``blocked_yaw`` | (M, 2) int16, (M,) float32 | the fallback grasp it tried there |
 | ``meta`` | () str | JSON: seed range, attempts, successes, config, wall time |
 """
 
@@ -32,6 +34,8 @@ import numpy as np
 from pushgrasp.config import TEST_SEED_START, TRAIN_SEED_START, ConfigError, SimConfig
 
 DATA_KEYS = ("heightmap", "pixel", "yaw", "seed", "meta")
+BLOCKED_KEYS = ("blocked_heightmap", "blocked_pixel", "blocked_yaw")
+"""Optional: datasets written before these existed load with M = 0."""
 
 
 @dataclass
@@ -87,19 +91,24 @@ def _part_path(parts: str, seed: int) -> str:
 
 def _save_part(parts: str, seed: int, result) -> None:
     """One finished episode, written atomically: the checkpoint `--resume` continues from."""
-    h, p, y, a, k = result
+    h, p, y, a, k, (bh, bp, by) = result
     n = SimConfig().heightmap_size
     tmp = os.path.join(parts, f".{seed}.tmp.npz")
     np.savez(tmp, heightmap=np.asarray(h, dtype=np.float32).reshape(-1, n, n),
              pixel=np.asarray(p, dtype=np.int64).reshape(-1, 2),
-             yaw=np.asarray(y, dtype=np.float64).reshape(-1), counts=np.array([a, k]))
+             yaw=np.asarray(y, dtype=np.float64).reshape(-1), counts=np.array([a, k]),
+             blocked_heightmap=np.asarray(bh, dtype=np.float32).reshape(-1, n, n),
+             blocked_pixel=np.asarray(bp, dtype=np.int64).reshape(-1, 2),
+             blocked_yaw=np.asarray(by, dtype=np.float64).reshape(-1))
     os.replace(tmp, _part_path(parts, seed))
 
 
 def _load_part(parts: str, seed: int):
     with np.load(_part_path(parts, seed), allow_pickle=False) as z:
         a, k = (int(v) for v in z["counts"])
-        return list(z["heightmap"]), [tuple(v) for v in z["pixel"]], list(z["yaw"]), a, k
+        blocked = (list(z["blocked_heightmap"]), [tuple(v) for v in z["blocked_pixel"]],
+                   list(z["blocked_yaw"]))
+        return list(z["heightmap"]), [tuple(v) for v in z["pixel"]], list(z["yaw"]), a, k, blocked
 
 
 def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = False) -> dict:
@@ -156,12 +165,16 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
                                f"kept: --resume collects only these): {failed[0]}")
     bar.close()
     hms, pix, yaws, sds = [], [], [], []
+    b_hms, b_pix, b_yaws = [], [], []
     attempts = successes = 0
     for s in seeds:
-        h, p, y, a, k = results[s]
+        h, p, y, a, k, (bh, bp, by) = results[s]
         hms += h
         pix += p
         yaws += y
+        b_hms += bh
+        b_pix += bp
+        b_yaws += by
         sds += [s] * len(h)
         attempts += a
         successes += k
@@ -170,6 +183,7 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
         "seed_range": [cfg.seed_start, cfg.seed_start + cfg.episodes],
         "episodes": cfg.episodes, "attempts": attempts, "successes": successes,
         "oracle_grasp_success": successes / max(attempts, 1), "examples": len(hms),
+        "blocked_states": len(b_hms),
         "collect_config": dataclasses.asdict(cfg),
         "sim_config": dataclasses.asdict(cfg.sim()),
         "wall_s": time.perf_counter() - t0,
@@ -180,6 +194,9 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
         "yaw": np.asarray(yaws, dtype=np.float32),
         "seed": np.asarray(sds, dtype=np.int64),
         "meta": np.array(json.dumps(meta)),
+        "blocked_heightmap": np.asarray(b_hms, dtype=np.float32).reshape(-1, n, n),
+        "blocked_pixel": np.asarray(b_pix, dtype=np.int16).reshape(-1, 2),
+        "blocked_yaw": np.asarray(b_yaws, dtype=np.float32),
     }
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     tmp = out + ".tmp.npz"
@@ -199,6 +216,7 @@ def load_dataset(path: str) -> dict:
             if missing:
                 raise ValueError(f"dataset {path!r} lacks array(s) {', '.join(missing)}")
             data = {k: z[k] for k in DATA_KEYS}
+            data.update({k: z[k] for k in BLOCKED_KEYS if k in z.files})
     except ValueError as err:
         if "dataset" in str(err):
             raise
@@ -214,5 +232,16 @@ def load_dataset(path: str) -> dict:
         raise ValueError(f"dataset {path!r}: heightmap contains NaN or inf")
     if pix.min() < 0 or pix.max() >= hm.shape[1]:
         raise ValueError(f"dataset {path!r}: pixel out of the heightmap range")
+    n_map = hm.shape[1]
+    data.setdefault("blocked_heightmap", np.zeros((0, n_map, n_map), np.float32))
+    data.setdefault("blocked_pixel", np.zeros((0, 2), np.int16))
+    data.setdefault("blocked_yaw", np.zeros(0, np.float32))
+    bh, bp, by = (data[k] for k in BLOCKED_KEYS)
+    m = len(bh)
+    if bh.shape[1:] != hm.shape[1:] or bp.shape != (m, 2) or by.shape != (m,):
+        raise ValueError(f"dataset {path!r} has inconsistent blocked shapes: heightmap "
+                         f"{bh.shape}, pixel {bp.shape}, yaw {by.shape}")
+    if m and (not np.all(np.isfinite(bh)) or bp.min() < 0 or bp.max() >= n_map):
+        raise ValueError(f"dataset {path!r}: blocked states hold NaN, inf or off-map pixels")
     data["meta"] = json.loads(str(data["meta"]))
     return data

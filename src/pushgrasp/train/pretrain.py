@@ -13,6 +13,11 @@
   max(exp(−(Δ/σ_Δ)²), R_ang-failure(θ_oracle + Δ)), Δ = 0 for a quarter of the batch and
   U(−π/2, π/2) otherwise, σ_Δ = ``critic_sigma`` (0.3 rad ≈ 17°): a prior — the oracle angle
   succeeds, far-off angles get the occlusion-shaped failure value. TD3 then refines it.
+* Blocked states (the dataset's ``blocked_*``: the oracle found no antipodal grasp, and tried a
+  fallback): ``blocked_batch`` of them join each step, and both critic heads regress Q at the
+  fallback pixel (±1 px), at the fallback yaw for a quarter of them and a uniform yaw otherwise,
+  towards the failure value R_ang(False), with weight ``blocked_weight``. Without them the
+  critic never sees a scene where no grasp holds, and the gate has no reason to push there.
 * Augmentation: the 8 symmetries of the square (rotations by 90° and mirror images) applied to
   heightmap, pixel and yaw together.
 
@@ -49,6 +54,10 @@ class PretrainConfig:
     calib_weight: float = 0.1
     calib_negative: float = 0.5
     critic_sigma: float = 0.3
+    blocked_batch: int = 16
+    """Blocked states per step (0: none; a dataset without them trains as before)."""
+    blocked_weight: float = 1.0
+    """Weight of the blocked states' critic loss beside the labelled examples' critic loss."""
     val_fraction: float = 0.1
     augment: bool = True
     threads: int = 1
@@ -60,6 +69,9 @@ class PretrainConfig:
             raise ConfigError("pretrain: epochs must be ≥ 0, batch_size and lr positive")
         if not 0 <= self.val_fraction < 1:
             raise ConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        if self.blocked_batch < 0 or self.blocked_weight < 0:
+            raise ConfigError("pretrain: blocked_batch and blocked_weight must be ≥ 0, got "
+                              f"{self.blocked_batch} and {self.blocked_weight}")
         return self
 
 
@@ -132,6 +144,22 @@ def position_loss(nets: GraspNets, hm: torch.Tensor, pixel: np.ndarray, cfg: Pre
                 negs, torch.full_like(negs, cfg.calib_negative))
         loss = loss + cfg.calib_weight * bce
     return loss, ce, scores
+
+
+def blocked_critic_loss(nets: GraspNets, hm: torch.Tensor, pixel: np.ndarray, yaw: np.ndarray,
+                        rng: np.random.Generator, jitter: int = 1):
+    """Critic MSE towards R_ang(False) where no grasp holds (the module docstring)."""
+    b, n, _ = hm.shape
+    p = np.clip(pixel + rng.integers(-jitter, jitter + 1, size=pixel.shape), 0, n - 1)
+    theta = rng.uniform(-np.pi / 2, np.pi / 2, size=b)
+    keep = rng.uniform(size=b) < 0.25
+    theta[keep] = yaw[keep]
+    hm_np = hm.numpy()
+    fail = np.array([angle_reward(False, hm_np[i], p[i], theta[i]) for i in range(b)])
+    patch = normalize_heights(crop_batch(hm, p))
+    q1, q2 = nets.critic(patch, torch.as_tensor(encode_grasp_angle(theta), dtype=torch.float32))
+    qt = torch.as_tensor(fail, dtype=torch.float32)
+    return F.mse_loss(q1, qt) + F.mse_loss(q2, qt)
 
 
 def angle_losses(nets: GraspNets, hm: torch.Tensor, pixel: np.ndarray, yaw: np.ndarray,
@@ -269,6 +297,18 @@ def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, wri
             p_loss, ce, _ = position_loss(nets, hm_t, pix, cfg, rng)
             a_loss, c_loss = angle_losses(nets, hm_t, pix, np.asarray(yaw, np.float64), cfg, rng)
             loss = p_loss + a_loss + c_loss
+            n_blocked = len(data.get("blocked_yaw", ()))
+            if n_blocked and cfg.blocked_batch > 0:
+                jb = np.sort(rng.choice(n_blocked, size=min(cfg.blocked_batch, n_blocked),
+                                        replace=False))
+                bh, bp, by = (data[k][jb] for k in ("blocked_heightmap", "blocked_pixel",
+                                                    "blocked_yaw"))
+                if cfg.augment:
+                    bh, bp, by = d4_transform(bh, bp, by, int(rng.integers(4)),
+                                              bool(rng.integers(2)))
+                loss = loss + cfg.blocked_weight * blocked_critic_loss(
+                    nets, torch.as_tensor(bh), bp.astype(np.int64), np.asarray(by, np.float64),
+                    rng)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, 10.0)
@@ -298,7 +338,8 @@ def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, wri
     bar.close()
     metrics = {"steps": step, "wall_s": wall_before + time.perf_counter() - t0,
                "resumes": resumes, "history": history,
-               "train_examples": len(train_idx), "val_examples": len(val_idx)}
+               "train_examples": len(train_idx), "val_examples": len(val_idx),
+               "blocked_states": len(data.get("blocked_yaw", ()))}
     if len(val_idx):
         metrics["val"] = history[-1]["val"] if history else evaluate_split(nets, data, val_idx, cfg)
     nets.eval()
