@@ -173,6 +173,10 @@ TIGHT_MAX_GAP = 0.002
 TIGHT_CLUSTERS = (2, 4)
 """Fewest and most clusters of a tight scene."""
 TIGHT_MAX_LOOSE = 2
+TIGHT_EDGE_CLEARANCE = 0.06
+"""Every block of a tight scene lies at least this far inside the workspace edge (m): a flush
+cluster needs pushes, and a 10 cm push or a failed grasp's nudge must not carry its blocks off
+(at 3 cm, failed grasps on validation tight scenes squeezed a block off the table every episode)."""
 TIGHT_HEIGHT_SPREAD = 0.01
 """Tops within a cluster differ by at most this (m), less than a grasp's depth below the top
 (2 cm), so a finger always lands on a neighbour rather than passing over it."""
@@ -267,7 +271,7 @@ def blocked(halves: np.ndarray, centres: np.ndarray, i: int, cfg: SimConfig) -> 
 def tight_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
     """2–4 tight clusters at random yaws and places, plus 0–2 loose blocks; see the module
     table. Every clustered block is `blocked` (checked here; a cluster that fails is drawn anew)."""
-    limit = cfg.workspace_size / 2 - EDGE_CLEARANCE
+    limit = cfg.workspace_size / 2 - TIGHT_EDGE_CLEARANCE
     n_clusters = int(rng.integers(TIGHT_CLUSTERS[0], TIGHT_CLUSTERS[1] + 1))
     loose = int(rng.integers(0, TIGHT_MAX_LOOSE + 1))
     halves, poses, cluster, gaps, discs = [], [], [], [], []
