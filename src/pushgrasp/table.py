@@ -82,7 +82,7 @@ class Row:
 ROWS: tuple[Row, ...] = (
     Row("random", "Random", "random"),
     Row("oracle", "Oracle", "oracle"),
-    Row("oracle-free", "Free-side oracle", "oracle-free"),
+    Row("oracle-free", "Antipodal free-side oracle", "oracle-free"),
     Row("vpg-grasp-only", "VPG grasp-only", "vpg-grasp-only",
         published=Published(VPG_PAPER, 0.909, 0.558, 0.558)),
     Row("vpg", "VPG", "vpg", published=Published(VPG_PAPER, 1.0, 0.677, 0.609)),

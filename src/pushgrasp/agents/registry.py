@@ -108,7 +108,7 @@ _SPECS = [
                "pushgrasp.agents.random_policy:RandomPolicy", options=("push_probability",)),
     PolicySpec("oracle", "the paper's oracle: block centres, across the narrow side (ground truth)",
                "pushgrasp.agents.oracle:OraclePolicy"),
-    PolicySpec("oracle-free", "free-side oracle: the tallest block's most robust clear grasp",
+    PolicySpec("oracle-free", "free-side oracle: the tallest block's most robust clear antipodal grasp",
                "pushgrasp.agents.oracle:FreeSideOraclePolicy", uses_sim=True),
     PolicySpec("pretrained", "the grasp agent after pretraining on the oracle's grasps",
                "pushgrasp.agents.grasp:build", weights={"weights": ("pretrained",)},

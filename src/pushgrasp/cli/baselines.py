@@ -1,7 +1,7 @@
 """Commands of the baselines and the results table:
 
     pushgrasp train-vpg --variant vpg|vpg-grasp-only [--steps 2500] [--out ...] [--resume] [--ship]
-    pushgrasp table [--episodes 100] [--suite pile|dense|packed|challenging|PATH] [--workers 2] [--out results/table]
+    pushgrasp table [--episodes 100] [--suite pile|dense|packed|tight|challenging|PATH] [--workers 2] [--out results/table]
     pushgrasp latency [--decisions 30]    decision time per action, VPG vs the full system
 
 Output paths, seeds and budgets are checked before any work (pushgrasp.cli.preflight); other
