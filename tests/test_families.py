@@ -95,3 +95,12 @@ def test_bad_family_settings_name_the_field():
         SimConfig(mixture_weights=(0.0, 0.0, 0.0, 0.0)).validate()
     with pytest.raises(ConfigError, match="packed_max_gap"):
         SimConfig(packed_max_gap=0.02).validate()
+
+
+def test_a_tight_scene_with_fewer_blocks_than_any_cluster_holds_loose_blocks():
+    from pushgrasp.sim.families import tight_layout
+
+    for k in (1, 2):
+        layout = tight_layout(SimConfig(num_objects=k, scene_family="tight").validate(),
+                              np.random.default_rng(0))
+        assert 1 <= len(layout.half_sizes) <= k and (layout.cluster == -1).all()

@@ -304,6 +304,8 @@ def tight_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
             cluster.append(k)
         gaps += gp
         discs.append(np.array([*xy, radius]))
+    if not halves:  # fewer blocks allowed than any cluster holds: loose blocks only
+        loose = max(loose, 1)
     for _ in range(min(loose, cfg.num_objects - len(halves))):
         hh = rng.uniform(cfg.block_min_side, cfg.block_max_side, size=3) / 2
         radius = float(np.linalg.norm(hh[:2]))
