@@ -184,6 +184,8 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
         "episodes": cfg.episodes, "attempts": attempts, "successes": successes,
         "oracle_grasp_success": successes / max(attempts, 1), "examples": len(hms),
         "blocked_states": len(b_hms),
+        # the grasps the oracle called antipodal (every attempt but the blocked fallbacks)
+        "antipodal_grasp_success": len(hms) / max(attempts - len(b_hms), 1),
         "collect_config": dataclasses.asdict(cfg),
         "sim_config": dataclasses.asdict(cfg.sim()),
         "wall_s": time.perf_counter() - t0,

@@ -369,12 +369,16 @@ def run_pretrain(data_path: str, out: str, cfg: PretrainConfig, run_dir: str | N
         "name": "pretrained", "architecture": "GraspNets (PositionNet + AngleActor + AngleCritic)",
         "stage": "supervised pretraining on oracle grasps (paper §2.4 stage 1)",
         "parameters": int(sum(p.numel() for p in nets.parameters())),
-        "pretrain_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(SimConfig()),
+        "pretrain_config": dataclasses.asdict(cfg),
+        # the scenes and physics the labels came from (collect's meta), not the defaults
+        "sim_config": data["meta"].get("sim_config") or dataclasses.asdict(SimConfig()),
         "data": {"path": data_path, **{k: data["meta"].get(k) for k in
-                 ("seed_range", "episodes", "examples", "oracle_grasp_success")}},
+                 ("seed_range", "episodes", "examples", "blocked_states",
+                  "oracle_grasp_success", "antipodal_grasp_success")}},
         "steps": metrics["steps"], "wall_s": metrics["wall_s"], "resumes": metrics["resumes"],
         "metrics": {"heldout": metrics.get("val"), "train_examples": metrics["train_examples"],
-                    "val_examples": metrics["val_examples"]},
+                    "val_examples": metrics["val_examples"],
+                    "blocked_states": metrics["blocked_states"]},
         "command": command,
     }
     save_weights(nets, out, card=card)
