@@ -38,6 +38,8 @@ class Layout:
     poses: np.ndarray
     cluster: np.ndarray
     gaps: np.ndarray
+    kinds: tuple[str, ...] = ()
+    """Kind of each cluster, by cluster id (tight scenes: "cubes", "books" or "pressed")."""
 
 
 def choose_family(cfg: SimConfig, rng: np.random.Generator) -> str:
@@ -192,8 +194,9 @@ def cube_min_side(cfg: SimConfig) -> float:
     return cfg.gripper.max_opening / np.sqrt(2) + 0.002
 
 
-def _tight_cluster(rng: np.random.Generator, cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, list]:
-    """One flush cluster in its own frame: half sizes (n, 3), centres (n, 2), gaps laid."""
+def _tight_cluster(rng: np.random.Generator, cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, list,
+                                                                     str]:
+    """One flush cluster in its own frame: half sizes (n, 3), centres (n, 2), gaps laid, kind."""
     g, opening = TIGHT_MAX_GAP, cfg.gripper.max_opening
     s_lo = cube_min_side(cfg)
     s_hi = max(cfg.block_max_side, s_lo + 0.001)
@@ -236,7 +239,7 @@ def _tight_cluster(rng: np.random.Generator, cfg: SimConfig) -> tuple[np.ndarray
         books(int(rng.integers(2, 4)), rng.uniform(opening + 0.008, 2 * s), end)
     halves, centres = np.asarray(halves), np.asarray(centres)
     centres -= centres.mean(axis=0)
-    return halves, centres, gaps
+    return halves, centres, gaps, str(kind)
 
 
 def blocked(halves: np.ndarray, centres: np.ndarray, i: int, cfg: SimConfig) -> bool:
@@ -274,7 +277,7 @@ def tight_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
     limit = cfg.workspace_size / 2 - TIGHT_EDGE_CLEARANCE
     n_clusters = int(rng.integers(TIGHT_CLUSTERS[0], TIGHT_CLUSTERS[1] + 1))
     loose = int(rng.integers(0, TIGHT_MAX_LOOSE + 1))
-    halves, poses, cluster, gaps, discs = [], [], [], [], []
+    halves, poses, cluster, gaps, discs, kinds = [], [], [], [], [], []
 
     def free_spot(radius: float):
         for _ in range(200):
@@ -285,7 +288,7 @@ def tight_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
 
     misses = 0
     while len(discs) < n_clusters and misses < 50 and len(halves) < cfg.num_objects:
-        h, c, gp = _tight_cluster(rng, cfg)
+        h, c, gp, kind = _tight_cluster(rng, cfg)
         if (len(halves) + len(h) > cfg.num_objects
                 or not all(blocked(h, c, i, cfg) for i in range(len(h)))):
             misses += 1
@@ -303,6 +306,7 @@ def tight_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
             poses.append(np.concatenate([xy + rot @ cc, [hh[2]], _yaw_quat(yaw)]))
             cluster.append(k)
         gaps += gp
+        kinds.append(kind)
         discs.append(np.array([*xy, radius]))
     if not halves:  # fewer blocks allowed than any cluster holds: loose blocks only
         loose = max(loose, 1)
@@ -317,7 +321,7 @@ def tight_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
         cluster.append(-1)
         discs.append(np.array([*xy, radius]))
     return Layout(np.asarray(halves), np.asarray(poses), np.asarray(cluster),
-                  np.asarray(gaps, dtype=np.float64))
+                  np.asarray(gaps, dtype=np.float64), tuple(kinds))
 
 
 __all__ = ["SCENE_FAMILIES", "Layout", "blocked", "choose_family", "dense_half_sizes",
