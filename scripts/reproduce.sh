@@ -1,24 +1,35 @@
 #!/usr/bin/env bash
 # Every result in the README, from the shipped weights, on test seeds (1 000 000 onwards):
-# Table 1 on all four suites (pile, dense and packed scene families on EPISODES test seeds each,
-# challenging: 2 episodes per arrangement), the camera robustness rows, the τ sweeps, simulator
-# speed and decision latency, the camera examples and the pictures. About 80 minutes on a
-# 2-core CPU. The validation figures behind the design decisions: scripts/validate.sh.
-#   scripts/reproduce.sh                 # everything
-#   EPISODES=20 scripts/reproduce.sh     # a quicker, noisier pass
+# Table 1 on all five suites (pile, dense, packed and tight scene families on EPISODES test
+# seeds each, challenging: 2 episodes per arrangement), the physics robustness table, the pushes
+# per tight cluster kind, the camera robustness rows, the τ sweeps, simulator speed and decision
+# latency, the camera examples and the pictures. The README's figures were made with
+# EPISODES=20 (Table 1) and PHYSICS_EPISODES=10 (robustness), about 2 hours on a 2-core CPU.
+# The validation figures behind the design decisions: scripts/validate.sh.
+#   EPISODES=20 PHYSICS_EPISODES=10 scripts/reproduce.sh   # the README's figures
+#   scripts/reproduce.sh                                    # 100 episodes a row (much longer)
 # Results go to results/, pictures to docs/. A table that is stopped keeps its finished rows
 # (results/table-SUITE/rows/) and continues where it was with the same command (--resume).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PG=${PG:-.venv/bin/pushgrasp}
+PY=${PY:-.venv/bin/python}
 EP=${EPISODES:-100}
 SWEEP_EP=${SWEEP_EPISODES:-50}
 W=${WORKERS:-2}
+ROWS=oracle-free,vpg-grasp-only,vpg,grasp-paper,pretrained,grasp,full-0.7
 
-"$PG" table --suite pile --episodes "$EP" --workers "$W" --out results/table-pile --cards --resume
-"$PG" table --suite dense --episodes "$EP" --workers "$W" --out results/table-dense --cards --resume
-"$PG" table --suite packed --episodes "$EP" --workers "$W" --out results/table-packed --cards --resume
-"$PG" table --suite challenging --episodes 24 --workers "$W" --out results/table-challenging --cards --resume
+for suite in pile dense packed tight; do
+  "$PG" table --suite "$suite" --episodes "$EP" --rows "$ROWS" --workers "$W" \
+    --out "results/table-$suite" --cards --resume
+done
+"$PG" table --suite challenging --episodes 24 --rows "$ROWS" --workers "$W" \
+  --out results/table-challenging --cards --resume
+EPISODES=${PHYSICS_EPISODES:-$EP} WORKERS=$W scripts/physics_robustness.sh
+for mu in 0.5 0.8; do
+  "$PY" scripts/pushes_per_kind.py --episodes "${PHYSICS_EPISODES:-$EP}" \
+    --sim gripper.finger_friction=$mu --sim block_friction=$mu --out "results/pushes-tight-mu$mu.json"
+done
 mkdir -p results/robustness
 for suite in packed pile; do
   for cam in projected projected-noisy; do
@@ -45,13 +56,13 @@ done
   --push-run results/training/push_rl_v4_history.json --push-out docs/fig3c_push_training.png
 "$PG" benchmark --out results/benchmark.json
 "$PG" latency --decisions 30 --out results/latency.json
-for f in pile dense packed; do
+for f in pile dense packed tight; do
   "$PG" scenes --family "$f" --out "docs/scenes/family_$f.png"
 done
 "$PG" explain --policy full --family packed --seed 1000002 --out docs/fig4_decisions.png
 "$PG" explain --policy grasp --scene grid_3x3 --out docs/decision_grasp.png
 "$PG" demo --seed 1000007 --family packed --out docs/demo
-for suite in pile dense packed challenging; do
+for suite in pile dense packed tight challenging; do
   cp "results/table-$suite/table.png" "docs/table-$suite.png"
 done
 for suite in pile packed; do cp "results/sweep-$suite/sweep.png" "docs/sweep-$suite.png"; done

@@ -2,8 +2,10 @@
 # Train everything from scratch with `pushgrasp pipeline` (collect → pretrain → train grasp
 # → train push, and the VPG baselines beside them with --vpg-steps), timed, then copy the
 # weights + model cards into the package. The shipped weights:
-#   EVAL=0 scripts/train_all.sh --episodes 150 --epochs 8 --grasps 1500 --pushes 400 \
-#       --push-episodes 100 --vpg-steps 7500          # ≈ 45 min on a 2-core CPU
+#   EVAL=0 CAMERA=0 scripts/train_all.sh --episodes 150 --epochs 8 --grasps 1500 --pushes 800 \
+#       --push-episodes 150 --vpg-steps 8000          # ≈ 45 min on a 2-core CPU
+# Every stage trains under randomised physics (SimConfig.randomize_physics) on the mixture of
+# pile, dense, packed and tight scenes.
 #   EVAL=20 scripts/train_all.sh ...   # also evaluate pretrained and grasp on 20 pile test seeds
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,7 +31,7 @@ fi
 if [[ "${CAMERA:-1}" == 1 ]]; then
   COUT=${COUT:-runs/pipeline-camera}
   "$PY" -m pushgrasp.cli pipeline --out-dir "$COUT" --data "$COUT/oracle.npz" --episodes 150 \
-    --epochs 8 --grasps 1500 --pushes 400 --push-episodes 100 --camera projected-noisy
+    --epochs 8 --grasps 1500 --pushes 800 --push-episodes 150 --camera projected-noisy
   if [[ "${SHIP:-1}" == 1 ]]; then
     cp "$COUT"/grasp.safetensors src/pushgrasp/weights/grasp-camera.safetensors
     cp "$COUT"/grasp.json src/pushgrasp/weights/grasp-camera.json
