@@ -3,7 +3,7 @@
 # grasp-only from the shipped weights, on test seeds, at contact friction μ ∈ {0.5, 0.8, 1.0, 1.5}
 # (every contact: fingers, blocks and table) and at block mass ×0.5 and ×2 (density 250 and
 # 1000 kg/m³ at the default friction), on pile, packed and tight scenes; then the table.
-#   EPISODES=10 scripts/physics_robustness.sh     # the README's figures (10 episodes a cell)
+#   EPISODES=6 scripts/physics_robustness.sh      # the README's figures (6 episodes a cell)
 # A cell already in results/physics/ is kept (delete the file to rerun it).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -4,9 +4,10 @@
 # seeds each, challenging: 2 episodes per arrangement), the physics robustness table, the pushes
 # per tight cluster kind, the camera robustness rows, the τ sweeps, simulator speed and decision
 # latency, the camera examples and the pictures. The README's figures were made with
-# EPISODES=20 (Table 1) and PHYSICS_EPISODES=10 (robustness), about 2 hours on a 2-core CPU.
+# EPISODES=20 (Table 1), PHYSICS_EPISODES=6 (robustness) and PUSH_EPISODES=10 (pushes per cluster
+# kind), about 1.5 hours on a 2-core CPU.
 # The validation figures behind the design decisions: scripts/validate.sh.
-#   EPISODES=20 PHYSICS_EPISODES=10 scripts/reproduce.sh   # the README's figures
+#   EPISODES=20 PHYSICS_EPISODES=6 PUSH_EPISODES=10 scripts/reproduce.sh   # the README's figures
 #   scripts/reproduce.sh                                    # 100 episodes a row (much longer)
 # Results go to results/, pictures to docs/. A table that is stopped keeps its finished rows
 # (results/table-SUITE/rows/) and continues where it was with the same command (--resume).
@@ -26,10 +27,14 @@ done
 "$PG" table --suite challenging --episodes 24 --rows "$ROWS" --workers "$W" \
   --out results/table-challenging --cards --resume
 EPISODES=${PHYSICS_EPISODES:-$EP} WORKERS=$W scripts/physics_robustness.sh
-for mu in 0.5 0.8; do
-  "$PY" scripts/pushes_per_kind.py --episodes "${PHYSICS_EPISODES:-$EP}" \
-    --sim gripper.finger_friction=$mu --sim block_friction=$mu --out "results/pushes-tight-mu$mu.json"
+"$PY" scripts/pushes_per_kind.py --episodes "${PUSH_EPISODES:-$EP}" --out results/pushes-tight-default.json
+"$PY" scripts/pushes_per_kind.py --episodes "${PUSH_EPISODES:-$EP}" \
+  --sim gripper.finger_friction=0.5 --sim block_friction=0.5 --out results/pushes-tight-mu0.5.json
+for p in full grasp; do  # the μ = 0.5 targets on dense piles too
+  "$PG" evaluate --policy $p --family dense --episodes "${PHYSICS_EPISODES:-$EP}" --workers "$W" \
+    --sim gripper.finger_friction=0.5 --sim block_friction=0.5 --out "results/physics/$p-dense-mu0.5.json"
 done
+"$PY" scripts/physics_table.py results/physics > results/physics/table.md
 mkdir -p results/robustness
 for suite in packed pile; do
   for cam in projected projected-noisy; do
@@ -52,8 +57,8 @@ done
 # learning curves of the shipped agents, from their training logs exported to results/training/
 "$PG" curves --eval pretrained=results/table-pile/rows/pretrained.json \
   --eval grasp=results/table-pile/rows/grasp.json \
-  --run results/training/grasp_rl_v3b.json --out docs/fig3ab_grasp_training.png \
-  --push-run results/training/push_rl_v4_history.json --push-out docs/fig3c_push_training.png
+  --run results/training/grasp_rl_v6.json --out docs/fig3ab_grasp_training.png \
+  --push-run results/training/push_rl_v6_history.json --push-out docs/fig3c_push_training.png
 "$PG" benchmark --out results/benchmark.json
 "$PG" latency --decisions 30 --out results/latency.json
 for f in pile dense packed tight; do

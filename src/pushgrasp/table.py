@@ -237,6 +237,8 @@ def to_markdown(results: list[dict], suite: str, episodes: int, objects,
     n = "per arrangement" if arrangements else objects or SimConfig().num_objects
     if suite == "packed" and not arrangements:
         n = f"10–{n} (packed clusters)"
+    elif suite == "tight" and not arrangements:
+        n = f"up to {n} (2–4 tight clusters and 0–2 loose blocks)"
     lines = [
         f"Table 1 — suite `{suite}`, {episodes} episodes per row, blocks: {n}. Ours: mean over "
         f"all episodes ± 95% CI (GS = S/G, AE = S/A; where every episode scored the same, the "
