@@ -120,53 +120,73 @@ def _radius(halves: np.ndarray, centres: np.ndarray) -> float:
     return float(np.max(np.linalg.norm(centres, axis=1) + np.linalg.norm(halves[:, :2], axis=1)))
 
 
+class _Placement:
+    """Clusters and loose blocks laid on the table so far, and the discs (x, y, radius) they
+    take; every draw comes from rng, in the order the calls are made."""
+
+    def __init__(self, rng: np.random.Generator, limit: float):
+        self.rng, self.limit = rng, limit
+        self.halves, self.poses, self.cluster, self.gaps, self.discs = [], [], [], [], []
+
+    def free_spot(self, radius: float):
+        """A centre for a disc of this radius clear of every disc laid, or None after 200 tries."""
+        for _ in range(200):
+            xy = self.rng.uniform(-(self.limit - radius), self.limit - radius, size=2)
+            if all(np.hypot(*(xy - d[:2])) > radius + d[2] + CLUSTER_CLEARANCE
+                   for d in self.discs):
+                return xy
+        return None
+
+    def add_cluster(self, halves: np.ndarray, centres: np.ndarray, gaps, xy, radius: float):
+        """Lay a cluster (its own frame) at xy, turned by a random yaw."""
+        yaw = self.rng.uniform(-np.pi, np.pi)
+        rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        k = len(self.discs)
+        for hh, cc in zip(halves, centres):
+            self.halves.append(hh)
+            self.poses.append(np.concatenate([xy + rot @ cc, [hh[2]], _yaw_quat(yaw)]))
+            self.cluster.append(k)
+        self.gaps += list(gaps)
+        self.discs.append(np.array([*xy, radius]))
+
+    def add_loose(self, count: int, cfg: SimConfig) -> None:
+        """Up to count loose blocks at free spots (fewer if the table is full)."""
+        for _ in range(count):
+            hh = self.rng.uniform(cfg.block_min_side, cfg.block_max_side, size=3) / 2
+            radius = float(np.linalg.norm(hh[:2]))
+            xy = self.free_spot(radius)
+            if xy is None:
+                break
+            self.halves.append(hh)
+            self.poses.append(np.concatenate([xy, [hh[2]],
+                                              _yaw_quat(self.rng.uniform(-np.pi, np.pi))]))
+            self.cluster.append(-1)
+            self.discs.append(np.array([*xy, radius]))
+
+    def layout(self, kinds: tuple[str, ...] = ()) -> Layout:
+        return Layout(np.asarray(self.halves), np.asarray(self.poses), np.asarray(self.cluster),
+                      np.asarray(self.gaps, dtype=np.float64), kinds)
+
+
 def packed_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
     """Packed clusters at random yaws and places, plus loose blocks; see the module table."""
     top = min(PACKED_MAX_BLOCKS, cfg.num_objects)
     target = int(rng.integers(min(PACKED_MIN_BLOCKS, top), top + 1))
     loose = int(rng.integers(0, PACKED_MAX_LOOSE + 1)) if target > 1 else 0
-    limit = cfg.workspace_size / 2 - EDGE_CLEARANCE
-    halves, poses, cluster, gaps, discs = [], [], [], [], []  # discs: (x, y, radius) taken
-
-    def free_spot(radius: float):
-        for _ in range(200):
-            xy = rng.uniform(-(limit - radius), limit - radius, size=2)
-            if all(np.hypot(*(xy - d[:2])) > radius + d[2] + CLUSTER_CLEARANCE for d in discs):
-                return xy
-        return None
-
+    laid = _Placement(rng, cfg.workspace_size / 2 - EDGE_CLEARANCE)
     misses = 0
-    while len(halves) < target - loose and misses < 50:
+    while len(laid.halves) < target - loose and misses < 50:
         h, c, gp = _cluster(rng, cfg)
-        keep = target - loose - len(halves)
+        keep = target - loose - len(laid.halves)
         h, c = h[:keep], c[:keep]
         radius = _radius(h, c)
-        xy = free_spot(radius) if radius <= limit / 2 else None
+        xy = laid.free_spot(radius) if radius <= laid.limit / 2 else None
         if xy is None:
             misses += 1  # no room for this cluster: draw another
             continue
-        yaw = rng.uniform(-np.pi, np.pi)
-        rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
-        k = len(discs)
-        for hh, cc in zip(h, c):
-            p = xy + rot @ cc
-            halves.append(hh)
-            poses.append(np.concatenate([p, [hh[2]], _yaw_quat(yaw)]))
-            cluster.append(k)
-        gaps += gp
-        discs.append(np.array([*xy, radius]))
-    for _ in range(loose):
-        hh = rng.uniform(cfg.block_min_side, cfg.block_max_side, size=3) / 2
-        radius = float(np.linalg.norm(hh[:2]))
-        xy = free_spot(radius)
-        if xy is None:
-            break
-        halves.append(hh)
-        poses.append(np.concatenate([xy, [hh[2]], _yaw_quat(rng.uniform(-np.pi, np.pi))]))
-        cluster.append(-1)
-        discs.append(np.array([*xy, radius]))
-    return Layout(np.asarray(halves), np.asarray(poses), np.asarray(cluster),
-                  np.asarray(gaps, dtype=np.float64))
+        laid.add_cluster(h, c, gp, xy, radius)
+    laid.add_loose(loose, cfg)
+    return laid.layout()
 
 
 # --------------------------------------------------------------------------- tight
@@ -274,54 +294,27 @@ def blocked(halves: np.ndarray, centres: np.ndarray, i: int, cfg: SimConfig) -> 
 def tight_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
     """2–4 tight clusters at random yaws and places, plus 0–2 loose blocks; see the module
     table. Every clustered block is `blocked` (checked here; a cluster that fails is drawn anew)."""
-    limit = cfg.workspace_size / 2 - TIGHT_EDGE_CLEARANCE
     n_clusters = int(rng.integers(TIGHT_CLUSTERS[0], TIGHT_CLUSTERS[1] + 1))
     loose = int(rng.integers(0, TIGHT_MAX_LOOSE + 1))
-    halves, poses, cluster, gaps, discs, kinds = [], [], [], [], [], []
-
-    def free_spot(radius: float):
-        for _ in range(200):
-            xy = rng.uniform(-(limit - radius), limit - radius, size=2)
-            if all(np.hypot(*(xy - d[:2])) > radius + d[2] + CLUSTER_CLEARANCE for d in discs):
-                return xy
-        return None
-
+    laid, kinds = _Placement(rng, cfg.workspace_size / 2 - TIGHT_EDGE_CLEARANCE), []
     misses = 0
-    while len(discs) < n_clusters and misses < 50 and len(halves) < cfg.num_objects:
+    while len(laid.discs) < n_clusters and misses < 50 and len(laid.halves) < cfg.num_objects:
         h, c, gp, kind = _tight_cluster(rng, cfg)
-        if (len(halves) + len(h) > cfg.num_objects
+        if (len(laid.halves) + len(h) > cfg.num_objects
                 or not all(blocked(h, c, i, cfg) for i in range(len(h)))):
             misses += 1
             continue
         radius = _radius(h, c)
-        xy = free_spot(radius)
+        xy = laid.free_spot(radius)
         if xy is None:
             misses += 1
             continue
-        yaw = rng.uniform(-np.pi, np.pi)
-        rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
-        k = len(discs)
-        for hh, cc in zip(h, c):
-            halves.append(hh)
-            poses.append(np.concatenate([xy + rot @ cc, [hh[2]], _yaw_quat(yaw)]))
-            cluster.append(k)
-        gaps += gp
+        laid.add_cluster(h, c, gp, xy, radius)
         kinds.append(kind)
-        discs.append(np.array([*xy, radius]))
-    if not halves:  # fewer blocks allowed than any cluster holds: loose blocks only
+    if not laid.halves:  # fewer blocks allowed than any cluster holds: loose blocks only
         loose = max(loose, 1)
-    for _ in range(min(loose, cfg.num_objects - len(halves))):
-        hh = rng.uniform(cfg.block_min_side, cfg.block_max_side, size=3) / 2
-        radius = float(np.linalg.norm(hh[:2]))
-        xy = free_spot(radius)
-        if xy is None:
-            break
-        halves.append(hh)
-        poses.append(np.concatenate([xy, [hh[2]], _yaw_quat(rng.uniform(-np.pi, np.pi))]))
-        cluster.append(-1)
-        discs.append(np.array([*xy, radius]))
-    return Layout(np.asarray(halves), np.asarray(poses), np.asarray(cluster),
-                  np.asarray(gaps, dtype=np.float64), tuple(kinds))
+    laid.add_loose(min(loose, cfg.num_objects - len(laid.halves)), cfg)
+    return laid.layout(tuple(kinds))
 
 
 __all__ = ["SCENE_FAMILIES", "Layout", "blocked", "choose_family", "dense_half_sizes",
