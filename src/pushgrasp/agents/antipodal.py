@@ -33,19 +33,22 @@ def cone_angle(mu: float = ANTIPODAL_MU) -> float:
     return float(np.arctan(mu))
 
 
+def _axis_cosines(rotations: np.ndarray, yaws: np.ndarray) -> np.ndarray:
+    """(B, A, 3) |cos| between the closing axis at each yaw and each block's three axes;
+    rotations (B, 3, 3) have the block's axes as columns."""
+    axis = np.stack([np.cos(yaws), np.sin(yaws), np.zeros_like(yaws)], axis=-1)  # (A, 3)
+    return np.abs(np.einsum("ad,bdj->baj", axis, np.asarray(rotations)))
+
+
 def face_angles(rotations: np.ndarray, yaws: np.ndarray) -> np.ndarray:
     """(B, A) angle (rad) between the closing axis at each yaw and the nearest face normal of
-    each block; rotations (B, 3, 3) have the block's axes as columns."""
-    axis = np.stack([np.cos(yaws), np.sin(yaws), np.zeros_like(yaws)], axis=-1)  # (A, 3)
-    cos = np.abs(np.einsum("ad,bdj->baj", axis, np.asarray(rotations)))  # (B, A, 3)
-    return np.arccos(np.clip(cos.max(axis=2), 0.0, 1.0))
+    each block."""
+    return np.arccos(np.clip(_axis_cosines(rotations, yaws).max(axis=2), 0.0, 1.0))
 
 
 def widths(rotations: np.ndarray, half_sizes: np.ndarray, yaws: np.ndarray) -> np.ndarray:
     """(B, A) extent (m) of each block along the closing axis at each yaw."""
-    axis = np.stack([np.cos(yaws), np.sin(yaws), np.zeros_like(yaws)], axis=-1)
-    cos = np.abs(np.einsum("ad,bdj->baj", axis, np.asarray(rotations)))
-    return 2 * np.einsum("baj,bj->ba", cos, np.asarray(half_sizes))
+    return 2 * np.einsum("baj,bj->ba", _axis_cosines(rotations, yaws), np.asarray(half_sizes))
 
 
 def antipodal(rotations: np.ndarray, half_sizes: np.ndarray, yaws: np.ndarray, cfg: SimConfig,
