@@ -18,7 +18,7 @@ PY=${PY:-.venv/bin/python}
 EP=${EPISODES:-100}
 SWEEP_EP=${SWEEP_EPISODES:-50}
 W=${WORKERS:-2}
-ROWS=oracle-free,vpg-grasp-only,vpg,grasp-paper,pretrained,grasp,full-0.7
+ROWS=oracle-free,vpg-grasp-only,vpg,grasp-paper,pretrained,grasp,full-0.7,full-0.7-first
 
 for suite in pile dense packed tight; do
   "$PG" table --suite "$suite" --episodes "$EP" --rows "$ROWS" --workers "$W" \

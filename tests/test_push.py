@@ -14,7 +14,7 @@ class StubGrasp:
 
     def __init__(self, q, pixel=(50, 50), theta=0.3):
         self.q, self.pixel, self.theta = q, np.array(pixel), theta
-        self.failed, self.last_decision = [], None
+        self.failed, self.last_decision, self.avoid_radius = [], None, 2
 
     def reset(self, seed):
         pass
@@ -50,6 +50,50 @@ def test_gate_pushes_exactly_when_q_below_tau(q, tau, pushes):
         assert np.isclose(action["angle"][0], 1.0, atol=1e-5)
     else:
         assert np.isclose(action["angle"][0], 0.3, atol=1e-6)
+
+
+class RankedStubGrasp(StubGrasp):
+    """A grasp agent with ranked proposals (pixel, q): decide answers the best one outside
+    avoid_radius of every pixel in `failed`, as the position branch's mask does."""
+
+    def __init__(self, proposals):
+        super().__init__(proposals[0][1], proposals[0][0])
+        self.proposals = [(np.array(p), q) for p, q in proposals]
+
+    def decide(self, hm, explore=False):
+        r = self.avoid_radius
+        for pixel, q in self.proposals:
+            if all(np.abs(pixel - np.array(f)).max() > r for f in self.failed):
+                return {"pixel": pixel, "theta": self.theta, "q": q,
+                        "patch": np.zeros((24, 24), np.float32)}
+        pixel, q = self.proposals[0]
+        return {"pixel": pixel, "theta": self.theta, "q": q, "patch": np.zeros((24, 24), np.float32)}
+
+
+def test_gate_grasps_the_next_proposal_that_passes_before_it_pushes():
+    hm = {"heightmap": np.zeros((100, 100), np.float32)}
+    ranked = [((50, 50), 0.2), ((51, 52), 0.9), ((70, 30), 0.5), ((20, 20), 0.8)]
+    system = FullSystemPolicy(RankedStubGrasp(ranked), fixed_direction_nets(1.0), threshold=0.7)
+    system.reset(0)
+    action = system.act(hm, {})
+    # (51, 52) lies within ALTERNATIVE_RADIUS of the first proposal: the next block is offered
+    assert action["primitive"] == 0 and list(action["pixel"]) == [20, 20]
+    assert system.decisions[-1]["alternative"] == 2 and system.decisions[-1]["q"] == 0.8
+    assert system.grasp.failed == []  # the search leaves the failed-grasp memory as it was
+    paper = FullSystemPolicy(RankedStubGrasp(ranked), fixed_direction_nets(1.0), threshold=0.7,
+                             alternatives=0)
+    paper.reset(0)
+    assert paper.act(hm, {})["primitive"] == 1  # the paper's gate judges the first only
+    none_pass = FullSystemPolicy(RankedStubGrasp([((50, 50), 0.2), ((70, 30), 0.5)]),
+                                 fixed_direction_nets(1.0), threshold=0.7)
+    none_pass.reset(0)
+    assert none_pass.act(hm, {})["primitive"] == 1
+    assert list(none_pass.decisions[-1]["pixel"]) == [50, 50]  # pushed from the first proposal
+
+
+def test_negative_alternatives_are_refused():
+    with pytest.raises(ValueError, match="alternatives"):
+        FullSystemPolicy(StubGrasp(0.5), PushNets(), alternatives=-1)
 
 
 def test_threshold_outside_unit_interval_is_refused():

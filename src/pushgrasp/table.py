@@ -14,6 +14,7 @@ Rows (label → policy name and arguments):
 | Grasp agent only | ``grasp`` |
 | Full System τ=0.7 | ``full``, threshold 0.7 |
 | Full System τ=0.8 | ``full``, threshold 0.8 |
+| Full System τ=0.7, paper's gate | ``full``, threshold 0.7, alternatives 0 (the gate judges the first proposal only) |
 
 Metrics are those of :mod:`pushgrasp.evaluate` (completion, here with a binomial 95% CI
 1.96·√(p(1−p)/n); grasp success S/G and action
@@ -94,6 +95,8 @@ ROWS: tuple[Row, ...] = (
         published=Published(PAPER, 1.0, 0.815, 0.764)),
     Row("full-0.8", "Full System τ=0.8", "full", {"threshold": 0.8},
         published=Published(PAPER, 1.0, 0.862, 0.739)),
+    Row("full-0.7-first", "Full System τ=0.7, paper's gate (first proposal only)", "full",
+        {"threshold": 0.7, "alternatives": 0}, published=Published(PAPER, 1.0, 0.815, 0.764)),
 )
 
 

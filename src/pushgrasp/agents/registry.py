@@ -123,7 +123,7 @@ _SPECS = [
     PolicySpec("full", "the full system: the grasp agent, and a push when Q < τ or no grasp is "
                "clear", "pushgrasp.agents.system:build",
                weights={"weights": ("push",), "grasp_weights": ("grasp_for_push", "grasp")},
-               options=("threshold", *GRASP_OPTIONS), uses_sim=True, grid=True),
+               options=("threshold", "alternatives", *GRASP_OPTIONS), uses_sim=True, grid=True),
     PolicySpec("grasp-camera", "the grasp agent trained on the noisy simulated depth camera "
                "(pipeline --camera projected-noisy; never pushes)", "pushgrasp.agents.grasp:build",
                weights={"weights": ("grasp-camera",)}, options=GRASP_OPTIONS,

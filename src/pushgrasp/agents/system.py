@@ -6,6 +6,15 @@ which is also what the critic was trained to bound). If Q ≥ τ the grasp is ex
 the push agent pushes from the same pixel along its direction φ. Every decision is appended to
 ``decisions`` (pixel, θ, Q, τ, choice, φ) so that a run can be explained afterwards.
 
+The follower offers its best response (ours; the paper's gate judges the first proposal only):
+when the first proposal fails the gate, the grasp agent offers up to ``alternatives`` further
+ones, each its position branch's best pixel away from those already offered, and the first that
+passes (Q ≥ τ and clear) is grasped; the push comes only when none does. With the single
+proposal the gate pushed in tight clusters where another block had a grasp that held (24 of 35
+pushes on 4 validation scenes were made while the antipodal oracle saw such a block), and in
+loose piles where the next-ranked block would have been grasped. ``decision["alternative"]``
+is the index of the proposal taken (0: the first).
+
 Two rules keep the gate from pushing forever (the paper leaves this open; both are ours):
 
 * after a push that changed the scene (≥ ``CHANGED_PIXELS`` pixels moved by more than 1 cm) the
@@ -42,6 +51,15 @@ MAX_STEP_BACK = 12
 FINGER_MARGIN = 3
 """Extra pixels behind the block's edge: the closed fingers reach 1–1.4 cm from their centre."""
 
+
+GATE_ALTERNATIVES = 12
+"""Further proposals the grasp agent offers before the gate pushes (0: the paper's gate, which
+judges the first proposal only). On 10 validation scenes (seeds 900 000+) of each family, 4, 12
+and 24 were tried: 12 and 24 gave the same decisions (the search stops when the position
+branch has nothing new to offer), 4 fewer of the gains."""
+ALTERNATIVE_RADIUS = 4
+"""Pixels (2 cm) around each proposal already offered that the next one avoids, so that it
+lies on another block or another part of the same one."""
 
 EDGE_MARGIN = 0.04
 """Metres: a pushed block's centre should end at least this far inside the workspace edge."""
@@ -90,7 +108,8 @@ class FullSystemPolicy:
     name = "full"
 
     def __init__(self, grasp_policy, push_nets, threshold: float = 0.7, push_noise: float = 0.0,
-                 max_consecutive_pushes: int = 3):
+                 max_consecutive_pushes: int = 3,
+                 alternatives: int = GATE_ALTERNATIVES):
         if not 0.0 <= float(threshold) <= 1.0:
             raise ConfigError(f"threshold τ must be within [0, 1], got {threshold}")
         self.grasp = grasp_policy
@@ -99,6 +118,9 @@ class FullSystemPolicy:
         self.threshold = float(threshold)
         self.push_noise = float(push_noise)
         self.max_consecutive_pushes = int(max_consecutive_pushes)
+        if int(alternatives) < 0:
+            raise ConfigError(f"alternatives must be ≥ 0, got {alternatives}")
+        self.alternatives = int(alternatives)
         self._pushes_in_row = 0
         self._before_push: np.ndarray | None = None
         self.rng = np.random.default_rng(0)
@@ -113,6 +135,32 @@ class FullSystemPolicy:
         self._pushes_in_row = 0
         self._before_push = None
 
+    def _best_response(self, hm, first: dict) -> dict:
+        """The follower's best response: the first of up to ``alternatives`` further proposals
+        (each the position branch's best pixel outside ALTERNATIVE_RADIUS of those already
+        offered, with its own θ, clearance and Q) whose grasp passes the gate; else `first`.
+        A grasp agent without ``avoid_radius`` (no masked search to steer) offers `first` only."""
+        radius = getattr(self.grasp, "avoid_radius", None)
+        if radius is None:
+            return first
+        saved = list(self.grasp.failed)
+        offered = [tuple(int(x) for x in first["pixel"])]
+        self.grasp.avoid_radius = ALTERNATIVE_RADIUS
+        try:
+            for _ in range(self.alternatives):
+                self.grasp.failed = saved + offered
+                d = self.grasp.decide(hm)
+                pixel = tuple(int(x) for x in d["pixel"])
+                if pixel in offered:  # the mask ran out: nothing new to offer
+                    break
+                if d["q"] >= self.threshold and d.get("clear") is not False:
+                    d["alternative"] = len(offered)
+                    return d
+                offered.append(pixel)
+        finally:
+            self.grasp.failed, self.grasp.avoid_radius = saved, radius
+        return first
+
     def act(self, obs: dict, info: dict, explore: bool = False) -> dict:
         if not isinstance(obs, dict) or "heightmap" not in obs:
             raise ValueError("observation must be a dict with a 'heightmap' array")
@@ -126,9 +174,13 @@ class FullSystemPolicy:
             else:
                 self.grasp.failed.append(tuple(int(x) for x in self.last_decision["pixel"]))
         d = self.grasp.decide(hm, explore=explore)
+        if self.alternatives and not explore and (d["q"] < self.threshold
+                                                  or d.get("clear") is False):
+            d = self._best_response(hm, d)
         self.grasp.last_decision = {k: d[k] for k in ("pixel", "theta", "q")}
         decision = {"pixel": d["pixel"], "theta": d["theta"], "q": d["q"],
-                    "tau": self.threshold, "patch": d["patch"]}
+                    "tau": self.threshold, "patch": d["patch"],
+                    "alternative": d.get("alternative", 0)}
         forced = self._pushes_in_row >= self.max_consecutive_pushes
         blocked = d.get("clear") is False
         decision["clear"] = d.get("clear")
@@ -152,7 +204,8 @@ class FullSystemPolicy:
         return action
 
 
-def build(weights, grasp_weights, threshold: float = 0.7, **kw) -> FullSystemPolicy:
+def build(weights, grasp_weights, threshold: float = 0.7,
+          alternatives: int = GATE_ALTERNATIVES, **kw) -> FullSystemPolicy:
     """Registry builder: the push agent's weights and the grasp agent's it was trained against
     (agents/registry.py's spec supplies the shipped defaults)."""
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
@@ -163,4 +216,4 @@ def build(weights, grasp_weights, threshold: float = 0.7, **kw) -> FullSystemPol
     nets = PushNets()
     load_weights(nets, weights)
     nets.eval()
-    return FullSystemPolicy(grasp, nets, threshold=threshold)
+    return FullSystemPolicy(grasp, nets, threshold=threshold, alternatives=alternatives)
