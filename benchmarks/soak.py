@@ -31,7 +31,7 @@ def rss_mb() -> float:
 def soak(episodes: int, objects: int, warmup: int, sample_every: int) -> dict:
     from tqdm import tqdm
 
-    from pushgrasp.evaluate import test_seeds
+    from pushgrasp.eval.evaluate import test_seeds
     from pushgrasp.executors import EpisodeTask, InProcessExecutor
 
     seeds = test_seeds(episodes)
@@ -74,7 +74,7 @@ def soak(episodes: int, objects: int, warmup: int, sample_every: int) -> dict:
 
 
 def throughput(episodes: int, objects: int, ray_workers: int) -> dict:
-    from pushgrasp.evaluate import evaluate, summarize, test_seeds
+    from pushgrasp.eval.evaluate import evaluate, summarize, test_seeds
     from pushgrasp.executors import ProcessExecutor
 
     seeds = test_seeds(episodes)
@@ -138,7 +138,7 @@ def main() -> int:
           f"sim errors {s['sim_errors']}")
     if args.throughput_episodes > 0:
         result["throughput"] = throughput(args.throughput_episodes, args.objects, args.ray_workers)
-    from pushgrasp.evaluate import write_json
+    from pushgrasp.eval.evaluate import write_json
 
     write_json(result, args.out)
     print(f"wrote {args.out}")

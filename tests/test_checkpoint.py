@@ -263,7 +263,7 @@ def test_push_rl_one_seed_one_set_of_weights(tmp_path):
 
 
 def test_vpg_training_is_bit_reproducible(tmp_path):
-    from pushgrasp.baselines.vpg_train import VPGTrainConfig, run_vpg_training
+    from pushgrasp.baselines.vpg.train import VPGTrainConfig, run_vpg_training
 
     cfg = VPGTrainConfig(steps=4, num_objects=2, checkpoint_every=2, width=8)
     for name in ("a", "b"):

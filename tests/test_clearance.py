@@ -131,8 +131,8 @@ class _BlockedGrasp:
 
 
 def test_gate_pushes_when_no_grasp_is_clear_whatever_q():
-    from pushgrasp.agents.push import PushNets
     from pushgrasp.agents.system import FullSystemPolicy
+    from pushgrasp.models.push import PushNets
 
     system = FullSystemPolicy(_BlockedGrasp(), PushNets().eval(), threshold=0.7)
     system.reset(0)

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from pushgrasp.evaluate import EpisodeRecord, evaluate, summarize
+from pushgrasp.eval.evaluate import EpisodeRecord, evaluate, summarize
 
 
 def rec(seed, objects, grasps, successes, pushes, cleared):
@@ -63,7 +63,7 @@ class _PushRight:
 
 def test_a_block_pushed_off_the_table_is_charged_to_the_push():
     from pushgrasp.env import ClutterEnv
-    from pushgrasp.evaluate import run_episode
+    from pushgrasp.eval.evaluate import run_episode
 
     env = ClutterEnv(num_objects=1)
     scene = {"half_sizes": [[0.015, 0.015, 0.015]], "poses": [[0.21, 0.0, 0.015, 1, 0, 0, 0]]}

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from pushgrasp.evaluate import EpisodeRecord, evaluate, summarize
+from pushgrasp.eval.evaluate import EpisodeRecord, evaluate, summarize
 from pushgrasp.executors import (
     CRASH_EXIT_CODE,
     EpisodeTask,

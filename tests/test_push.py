@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 import torch
 
-from pushgrasp.agents.push import PushNets
 from pushgrasp.agents.system import FullSystemPolicy
 from pushgrasp.env import ClutterEnv
+from pushgrasp.models.push import PushNets
 from pushgrasp.rewards import push_reward
 from pushgrasp.train.push_rl import PushCredit
 

@@ -4,7 +4,7 @@ import numpy as np
 import torch
 
 from pushgrasp.agents.grasp import DualBranchGraspPolicy
-from pushgrasp.agents.push import PushNets
+from pushgrasp.models.push import PushNets
 from pushgrasp.train.push_rl import PushRLConfig, PushTrainer, run_push_rl
 from pushgrasp.weights import save_weights
 

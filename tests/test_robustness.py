@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from pushgrasp.evaluate import evaluate, summarize
+from pushgrasp.eval.evaluate import evaluate, summarize
 from pushgrasp.models import GraspNets
 from pushgrasp.weights import save_weights
 
@@ -49,7 +49,7 @@ def bad_files(tmp_path_factory):
     raw = good.read_bytes()
     (d / "truncated.safetensors").write_bytes(raw[: len(raw) // 2])
     (d / "corrupt.safetensors").write_bytes(os.urandom(4096))
-    from pushgrasp.agents.push import PushNets
+    from pushgrasp.models.push import PushNets
 
     save_weights(PushNets(), d / "push.safetensors")  # another architecture
     marker = d / "UNPICKLED"
@@ -176,9 +176,9 @@ def test_no_pickle_on_any_load_path():
 ])
 def test_policies_refuse_nan_or_wrong_shape_heightmaps(bad, match):
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
-    from pushgrasp.agents.push import PushNets
     from pushgrasp.agents.system import FullSystemPolicy
-    from pushgrasp.agents.vpg import VPGNets, VPGPolicy
+    from pushgrasp.baselines.vpg.policy import VPGNets, VPGPolicy
+    from pushgrasp.models.push import PushNets
 
     grasp = DualBranchGraspPolicy(nets=GraspNets())
     for policy in (grasp, FullSystemPolicy(grasp, PushNets()), VPGPolicy(nets=VPGNets())):
@@ -330,7 +330,7 @@ def test_resume_never_unpickles_a_crafted_checkpoint(tmp_path, grasp_init):
 
 def test_write_json_is_atomic(tmp_path, monkeypatch):
     """An interrupted write leaves the previous file intact and no temp file behind."""
-    from pushgrasp import evaluate as ev
+    from pushgrasp.eval import evaluate as ev
 
     path = tmp_path / "summary.json"
     ev.write_json({"episodes": 1}, path)

@@ -5,9 +5,10 @@ import json
 
 import pytest
 
-from pushgrasp import evaluate, scenes
+from pushgrasp import scenes
 from pushgrasp.cli import main
-from pushgrasp.evaluate import evaluation_jobs
+from pushgrasp.eval import evaluate
+from pushgrasp.eval.evaluate import evaluation_jobs
 
 TIMING = ("seconds", "decision_ms")
 
@@ -246,7 +247,7 @@ def test_random_is_the_pile_suite(tmp_path):
 @pytest.mark.parametrize("suite", ["pile", "dense", "packed", "challenging"])
 def test_every_table_row_runs_on_every_suite(suite, tmp_path):
     """Table 1 end to end: one episode per row and suite (2 blocks for generated scenes)."""
-    from pushgrasp.table import ROWS
+    from pushgrasp.eval.table import ROWS
 
     out = tmp_path / suite
     argv = ["table", "--suite", suite, "--episodes", "1", "--workers", "1", "--quiet",

@@ -5,9 +5,10 @@ import json
 
 import pytest
 
-from pushgrasp import scenes, table
+from pushgrasp import scenes
 from pushgrasp.cli import main
-from pushgrasp.evaluate import evaluate
+from pushgrasp.eval import table
+from pushgrasp.eval.evaluate import evaluate
 
 
 def test_table_command_end_to_end_one_episode_per_row(tmp_path, capsys):
@@ -89,7 +90,7 @@ def test_table_rows_are_recorded_in_the_model_cards_of_their_weights(tmp_path):
 
 
 def test_paired_difference_matches_a_hand_count():
-    from pushgrasp.table import paired_difference
+    from pushgrasp.eval.table import paired_difference
 
     def ep(seed, s, g, a):
         return {"seed": seed, "successes": s, "grasps": g, "actions": a}
@@ -107,7 +108,7 @@ def test_paired_difference_matches_a_hand_count():
 
 
 def test_a_proportion_is_never_printed_as_plus_minus_zero():
-    from pushgrasp.table import to_markdown, wilson_interval
+    from pushgrasp.eval.table import to_markdown, wilson_interval
 
     eps = [{"seed": s, "successes": 5, "grasps": 5, "actions": 5, "end_reason": "cleared"}
            for s in range(4)]

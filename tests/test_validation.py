@@ -127,7 +127,7 @@ def test_failed_demo_leaves_no_output_folder(tmp_path, capsys, monkeypatch):
 
 def test_failed_table_leaves_no_half_written_folder(tmp_path, monkeypatch):
     """table writes md/csv/json/png together: a failure while writing them leaves none."""
-    from pushgrasp import table
+    from pushgrasp.eval import table
 
     row = {"key": "oracle", "label": "Oracle", "policy": "oracle", "policy_kwargs": {},
            "published": None, "available": False, "reason": "stub"}
@@ -172,7 +172,7 @@ def test_write_json_is_strict_nan_becomes_null_with_a_reason(tmp_path):
 def test_evaluate_json_is_strict_when_a_metric_is_undefined(tmp_path, monkeypatch):
     """A summary holding NaN (e.g. grasp success over episodes with no grasp) is written as
     valid JSON."""
-    import pushgrasp.evaluate as ev
+    import pushgrasp.eval.evaluate as ev
 
     real = ev.Jobs.summarize
     monkeypatch.setattr(ev.Jobs, "summarize",
@@ -263,8 +263,8 @@ TRAINERS = {"collect": "pushgrasp.train.collect:collect",
             "pretrain": "pushgrasp.train.pretrain:run_pretrain",
             "train grasp": "pushgrasp.train.grasp_rl:run_grasp_rl",
             "train push": "pushgrasp.train.push_rl:run_push_rl",
-            "train-vpg": "pushgrasp.baselines.vpg_train:run_vpg_training",
-            "pipeline": "pushgrasp.cli.train:run_pipeline"}
+            "train-vpg": "pushgrasp.baselines.vpg.train:run_vpg_training",
+            "pipeline": "pushgrasp.train.pipeline:run_pipeline"}
 
 
 @pytest.fixture

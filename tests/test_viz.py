@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
-from pushgrasp import viz
+from pushgrasp.eval import viz
 
 SHIPPED_GIF = Path(__file__).resolve().parents[1] / "docs" / "demo" / "episode.gif"
 
@@ -62,7 +62,7 @@ def test_demo_fps_is_the_envs_render_fps():
 def test_scalar_export_reads_back_what_tensorboard_holds(tmp_path):
     from torch.utils.tensorboard import SummaryWriter
 
-    from pushgrasp import viz
+    from pushgrasp.eval import viz
 
     writer = SummaryWriter(str(tmp_path / "run"))
     for step, value in ((1, 0.25), (2, 0.5), (5, 0.75)):

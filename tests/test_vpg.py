@@ -9,8 +9,8 @@ from conftest import yaw_quat
 from torch import nn
 from torch.nn import functional as F
 
-from pushgrasp.agents import vpg
-from pushgrasp.agents.vpg import (
+from pushgrasp.baselines.vpg import policy as vpg
+from pushgrasp.baselines.vpg.policy import (
     GRASP,
     PUSH,
     VPGNets,
@@ -21,7 +21,7 @@ from pushgrasp.agents.vpg import (
     rotate_maps,
     rotation_yaw,
 )
-from pushgrasp.baselines.vpg_train import (
+from pushgrasp.baselines.vpg.train import (
     VPGTrainConfig,
     replay_memory,
     run_vpg_training,
@@ -31,6 +31,7 @@ from pushgrasp.baselines.vpg_train import (
 )
 from pushgrasp.config import SimConfig
 from pushgrasp.geometry import direction_in_pixels, world_to_pixel_index
+from pushgrasp.models import vpg as vpg_nets
 
 
 def test_rotation_indices_map_to_world_yaws():
@@ -46,7 +47,7 @@ def test_rotation_indices_map_to_world_yaws():
 @pytest.mark.parametrize("k", [0, 1, 3, 4, 6, 9, 13])
 def test_input_rotation_puts_world_yaw_along_plus_x(k):
     """A point 20 px from the centre in world direction ψ_k appears on the +column axis."""
-    n = vpg.PADDED
+    n = vpg_nets.PADDED
     c = (n - 1) / 2
     dr, dc = direction_in_pixels(rotation_yaw(k)) * 20
     x = torch.zeros(1, 1, n, n)
@@ -58,7 +59,7 @@ def test_input_rotation_puts_world_yaw_along_plus_x(k):
 
 def test_output_rotation_undoes_input_rotation():
     """A map turned by ψ and back by −ψ returns (away from the corners) to itself."""
-    n = vpg.PADDED
+    n = vpg_nets.PADDED
     rr, cc = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     smooth = torch.tensor(np.sin(rr / 9.0) + np.cos(cc / 7.0), dtype=torch.float32)[None, None]
     yaw = torch.tensor([float(rotation_yaw(3))])

@@ -1,68 +1,18 @@
-"""One episode, played to its end, and the record evaluation keeps of it.
+"""One episode, played to its end.
 
 The episode loop of every caller — evaluation and its workers (executors), the demo, the
 decision pictures (explain) and oracle data collection — so the rules of an episode (seeding
 the policy and the scene by the seed, counting what was lost by which primitive, timing the
-decisions) are written once. Metrics over many episodes are in `evaluate`.
+decisions) are written once. The record and the metrics are in `eval.metrics`.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
-FAILED = "failed"
-"""end_reason of an episode that produced no result (see the module docstring)."""
-CLEARED, EMPTIED = "cleared", "emptied"
-"""end_reasons of an episode that left the table empty: all blocks grasped, or some lost."""
-
-
-@dataclass
-class EpisodeRecord:
-    seed: int
-    objects: int
-    grasps: int
-    successes: int
-    pushes: int
-    actions: int
-    picked: int
-    cleared: bool
-    lost: int
-    end_reason: str
-    sim_error: str | None = None
-    seconds: float = 0.0
-    decision_ms: float = 0.0
-    """Mean time the policy took to choose one action."""
-    error: str | None = None
-    """Why a failed episode (end_reason "failed") has no result: its worker died or it raised."""
-    lost_by_grasp: int = 0
-    """Blocks that left the workspace during a grasp (a neighbour squeezed out or knocked off)."""
-    lost_by_push: int = 0
-    """Blocks that left the workspace during a push."""
-    family: str | None = None
-    """The scene family the env drew this episode from (info["family"])."""
-    physics: dict | None = None
-    """The episode's contact physics (info["physics"]: frictions, density, finger force)."""
-
-    @property
-    def table_emptied(self) -> bool:
-        """Every block left the table, grasped or lost: the paper's notion of a complete episode."""
-        return self.end_reason in (CLEARED, EMPTIED)
-
-    @classmethod
-    def failed(cls, seed: int, error: str) -> EpisodeRecord:
-        return cls(seed=seed, objects=0, grasps=0, successes=0, pushes=0, actions=0, picked=0,
-                   cleared=False, lost=0, end_reason=FAILED, error=error)
-
-    @property
-    def grasp_success(self) -> float | None:
-        return self.successes / self.grasps if self.grasps else None
-
-    @property
-    def action_efficiency(self) -> float | None:
-        return self.successes / self.actions if self.actions else None
+from pushgrasp.eval.metrics import CLEARED, EMPTIED, FAILED, EpisodeRecord  # noqa: F401
 
 
 def run_episode(env, policy, seed: int, on_step=None, options: dict | None = None,

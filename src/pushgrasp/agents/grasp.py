@@ -32,7 +32,7 @@ from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
 from pushgrasp.config import PATCH_SIZE, SimConfig
 from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angle, wrap_half_turn
-from pushgrasp.models import GraspNets, normalize_heights
+from pushgrasp.models.grasp import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT
 
 SEARCH_FIRST = 32

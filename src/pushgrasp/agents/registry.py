@@ -133,10 +133,10 @@ _SPECS = [
                weights={"weights": ("push-camera",), "grasp_weights": ("grasp-camera",)},
                options=("threshold", *GRASP_OPTIONS), uses_sim=True, grid=True),
     PolicySpec("vpg", "VPG baseline (push and grasp Q maps over 16 rotations)",
-               "pushgrasp.agents.vpg:build", weights={"weights": ("vpg",)}, options=VPG_OPTIONS,
-               fixed={"name": "vpg"}, grid=True),
-    PolicySpec("vpg-grasp-only", "VPG baseline without pushes", "pushgrasp.agents.vpg:build",
-               weights={"weights": ("vpg-grasp-only",)}, options=VPG_OPTIONS,
+               "pushgrasp.baselines.vpg.policy:build", weights={"weights": ("vpg",)},
+               options=VPG_OPTIONS, fixed={"name": "vpg"}, grid=True),
+    PolicySpec("vpg-grasp-only", "VPG baseline without pushes",
+               "pushgrasp.baselines.vpg.policy:build", weights={"weights": ("vpg-grasp-only",)}, options=VPG_OPTIONS,
                fixed={"name": "vpg-grasp-only"}, grid=True),
 ]
 _BUILTIN: dict[str, PolicySpec] = {s.name: s for s in _SPECS}

@@ -209,7 +209,7 @@ def build(weights, grasp_weights, threshold: float = 0.7,
     """Registry builder: the push agent's weights and the grasp agent's it was trained against
     (agents/registry.py's spec supplies the shipped defaults)."""
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
-    from pushgrasp.agents.push import PushNets
+    from pushgrasp.models.push import PushNets
     from pushgrasp.weights import load_weights
 
     grasp = DualBranchGraspPolicy(weights=grasp_weights, **kw)

@@ -18,7 +18,7 @@ from pushgrasp.cli.common import check_outputs, command_line, family_option, set
 
 
 def cmd_train_vpg(args) -> int:
-    from pushgrasp.baselines.vpg_train import VPGTrainConfig, run_vpg_training
+    from pushgrasp.baselines.vpg.train import VPGTrainConfig, run_vpg_training
     from pushgrasp.weights import card_path, shipped
 
     cfg = VPGTrainConfig(variant=args.variant, steps=args.steps, num_objects=args.objects,
@@ -49,7 +49,7 @@ def cmd_train_vpg(args) -> int:
 
 
 def cmd_table(args) -> int:
-    from pushgrasp.table import make_table
+    from pushgrasp.eval.table import make_table
 
     if args.episodes <= 0:
         raise ValueError(f"--episodes must be positive, got {args.episodes}")
@@ -67,8 +67,8 @@ def cmd_table(args) -> int:
 
 
 def cmd_latency(args) -> int:
-    from pushgrasp.evaluate import write_json
-    from pushgrasp.table import latency_benchmark
+    from pushgrasp.eval.evaluate import write_json
+    from pushgrasp.eval.table import latency_benchmark
 
     if args.decisions <= 0:
         raise ValueError(f"--decisions must be positive, got {args.decisions}")
@@ -81,7 +81,7 @@ def cmd_latency(args) -> int:
 
 
 def add_commands(subparsers) -> None:
-    from pushgrasp.baselines.vpg_train import VARIANTS, VPGTrainConfig
+    from pushgrasp.baselines.vpg.train import VARIANTS, VPGTrainConfig
 
     d = VPGTrainConfig()
     s = subparsers.add_parser("train-vpg", aliases=["vpg-train"],

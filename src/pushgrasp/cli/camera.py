@@ -50,7 +50,7 @@ def cmd_act(args) -> int:
     write_json(out, data)
     print(json.dumps(data, indent=1, allow_nan=False))
     if picture:
-        from pushgrasp import viz
+        from pushgrasp.eval import viz
 
         viz.decision_picture(projection.heightmap, decision, policy.cfg, picture)
         print(f"wrote {picture}")

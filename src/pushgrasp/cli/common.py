@@ -97,7 +97,7 @@ def _jobs(args, episodes: int, seed_start: int):
     scene file validated before anything runs (see evaluate.evaluation_jobs)."""
     from pathlib import Path
 
-    from pushgrasp.evaluate import evaluation_jobs
+    from pushgrasp.eval.evaluate import evaluation_jobs
 
     layout, paths = getattr(args, "layout", None), getattr(args, "scenes", None)
     scene = getattr(args, "scene", None)

@@ -31,10 +31,10 @@ EVALUATE_DEFAULTS = {"policy": "oracle", "episodes": 100}
 
 def cmd_demo(args) -> int:
     """Run a policy on one fresh scene, print every decision, write a GIF and a summary PNG."""
-    from pushgrasp import viz
     from pushgrasp.agents import make_policy
     from pushgrasp.env import ClutterEnv
-    from pushgrasp.evaluate import format_row, run_episode
+    from pushgrasp.eval import viz
+    from pushgrasp.eval.evaluate import format_row, run_episode
     from pushgrasp.outputs import atomic_dir, check_dir, write_json
 
     name = args.policy or _default_demo_policy()
@@ -84,7 +84,7 @@ def cmd_demo(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from pushgrasp.evaluate import format_row, write_json
+    from pushgrasp.eval.evaluate import format_row, write_json
 
     defaults = []
     if args.policy is None:
@@ -132,8 +132,8 @@ def cmd_evaluate(args) -> int:
 
 def cmd_sweep(args) -> int:
     """τ sweep of the full system: table + plot."""
-    from pushgrasp import viz
-    from pushgrasp.explain import sweep
+    from pushgrasp.eval import viz
+    from pushgrasp.eval.explain import sweep
     from pushgrasp.outputs import atomic_dir, check_dir, write_json, write_text
 
     thresholds = _parse_floats(args.thresholds, "--thresholds")
@@ -175,10 +175,10 @@ def cmd_sweep(args) -> int:
 
 def cmd_explain(args) -> int:
     """Fig. 4 analogue: chosen steps of one episode with the decision drawn."""
-    from pushgrasp import viz
     from pushgrasp.agents import make_policy
     from pushgrasp.env import ClutterEnv
-    from pushgrasp.explain import record_episode
+    from pushgrasp.eval import viz
+    from pushgrasp.eval.explain import record_episode
 
     name = args.policy or _default_demo_policy()
     env_kwargs, options = _jobs(args, 1, args.seed).episode(args.seed)
@@ -202,7 +202,7 @@ def cmd_explain(args) -> int:
 
 def cmd_curves(args) -> int:
     """Learning curves (Fig. 3a/3b) from evaluation JSON files and a grasp-RL run."""
-    from pushgrasp import viz
+    from pushgrasp.eval import viz
 
     evaluations = {}
     for item in args.eval or []:

@@ -12,7 +12,7 @@ from pushgrasp.config import SCENE_FAMILIES, ConfigError
 
 def cmd_scenes(args) -> int:
     """Top views of one scene family at a few seeds, for the README."""
-    from pushgrasp import viz
+    from pushgrasp.eval import viz
 
     seeds = [int(s) for s in _parse_floats(args.seeds, "--seeds")]
     print(viz.family_strip(args.family, seeds, args.out))
@@ -20,8 +20,8 @@ def cmd_scenes(args) -> int:
 
 
 def cmd_benchmark(args) -> int:
-    from pushgrasp import benchmark
-    from pushgrasp.evaluate import write_json
+    from pushgrasp.eval import benchmark
+    from pushgrasp.eval.evaluate import write_json
 
     counts = tuple(_parse_ints(args.objects, "--objects"))
     for c in counts:

@@ -32,7 +32,7 @@ import torch
 from torch import nn
 
 from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError, SimConfig
-from pushgrasp.models import GraspNets, normalize_heights
+from pushgrasp.models.grasp import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT, angle_reward, position_reward
 from pushgrasp.train.checkpoint import CheckpointDir, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, grasp_fields

@@ -39,7 +39,7 @@ from torch.nn import functional as F
 
 from pushgrasp.config import PATCH_SIZE, ConfigError, SimConfig
 from pushgrasp.geometry import encode_grasp_angle, wrap_half_turn
-from pushgrasp.models import GraspNets, normalize_heights
+from pushgrasp.models.grasp import GraspNets, normalize_heights
 from pushgrasp.rewards import OCCUPIED_HEIGHT, angle_reward
 
 

@@ -36,6 +36,7 @@ import torch
 from torch import nn
 
 from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError, SimConfig
+from pushgrasp.eval.metrics import action_efficiency, grasp_success
 from pushgrasp.rewards import push_reward
 from pushgrasp.train.checkpoint import CheckpointDir, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, push_fields
@@ -132,7 +133,7 @@ class PushCredit:
 
 def push_batch(buffer: ReplayBuffer, idx) -> AngleBatch:
     """The TD3 batch of push rows idx: one-step decisions (next state unused, done = 1)."""
-    from pushgrasp.models import normalize_heights
+    from pushgrasp.models.grasp import normalize_heights
 
     d = buffer.data
     p = normalize_heights(d["patch"][idx])[:, None]
@@ -243,16 +244,17 @@ class PushTrainer:
                 for k, v in losses.items():
                     self.writer.add_scalar(f"losses/{k}", v, self.pushes)
         self.episode += 1
-        gs = info["successes"] / info["grasps"] if info["grasps"] else 0.0
+        gs = grasp_success(info["successes"], info["grasps"])
         row = {"episode": self.episode, "seed": seed, "grasp_success": gs,
-               "action_efficiency": info["successes"] / max(info["actions"], 1),
+               "action_efficiency": action_efficiency(info["successes"], info["actions"]),
                "pushes": info["pushes"], "actions": info["actions"],
                "cleared": bool(info["is_success"]),
                "mean_push_reward": float(np.mean(rewards)) if rewards else None,
                "total_pushes": self.pushes}
         self.history.append(row)
         w = self.writer
-        w.add_scalar("charts/grasp_success", gs, self.episode)
+        if gs is not None:
+            w.add_scalar("charts/grasp_success", gs, self.episode)
         w.add_scalar("charts/pushes_per_episode", info["pushes"], self.episode)
         if rewards:
             w.add_scalar("charts/push_reward", row["mean_push_reward"], self.episode)
@@ -272,9 +274,11 @@ class PushTrainer:
         while self.pushes < cfg.pushes and self.episode < cfg.max_episodes:
             before = self.pushes
             row = self.play_episode()
-            recent.append(row["grasp_success"])
+            if row["grasp_success"] is not None:
+                recent.append(row["grasp_success"])
             bar.update(min(self.pushes, cfg.pushes) - min(before, cfg.pushes))
-            bar.set_postfix(ep=self.episode, grasp_success=f"{np.mean(recent):.2f}")
+            bar.set_postfix(ep=self.episode,
+                            grasp_success=f"{np.mean(recent):.2f}" if recent else "-")
             if every and self.pushes // every > (self.checkpoints.last_step or 0) // every:
                 self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
         bar.close()
@@ -283,10 +287,10 @@ class PushTrainer:
             self.save_checkpoint(wall=wall)
         self.writer.close()
         rewards = [r["mean_push_reward"] for r in self.history if r["mean_push_reward"] is not None]
+        success = [r["grasp_success"] for r in self.history if r["grasp_success"] is not None]
         return {"pushes": self.pushes, "episodes": self.episode, "wall_s": wall,
                 "resumes": self.resumes,
-                "train_grasp_success": float(np.mean([r["grasp_success"] for r in self.history]))
-                if self.history else None,
+                "train_grasp_success": float(np.mean(success)) if success else None,
                 "train_mean_push_reward": float(np.mean(rewards)) if rewards else None}
 
 
@@ -295,8 +299,8 @@ def run_push_rl(grasp_weights: str, out: str, cfg: PushRLConfig, run_dir: str,
     """Train a push agent against the grasp agent in grasp_weights; write out + model card,
     and the grasp agent it was trained with beside it (grasp_for_push.safetensors)."""
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
-    from pushgrasp.agents.push import PushNets
-    from pushgrasp.viz import plot_push_curve
+    from pushgrasp.eval.viz import plot_push_curve
+    from pushgrasp.models.push import PushNets
     from pushgrasp.weights import load_card, save_weights
 
     grasp = DualBranchGraspPolicy(weights=grasp_weights)

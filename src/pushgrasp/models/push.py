@@ -12,7 +12,7 @@ import torch
 from torch import nn
 
 from pushgrasp.geometry import decode_push_angle, encode_push_angle
-from pushgrasp.models import AngleActor, AngleCritic, normalize_heights
+from pushgrasp.models.grasp import AngleActor, AngleCritic, normalize_heights
 
 
 class PushNets(nn.Module):

@@ -35,54 +35,18 @@ the measured ones) and listed under ``failed_episodes`` / ``failed``.
 from __future__ import annotations
 
 import json  # noqa: F401  (tests patch evaluate.json.dump; outputs uses json.dump)
-import math
-from dataclasses import asdict, dataclass, field
-
-import numpy as np
+from dataclasses import dataclass, field
 
 from pushgrasp.config import EPISODE_TIMEOUT_S, TEST_SEED_START
-from pushgrasp.episode import CLEARED, EMPTIED, FAILED, EpisodeRecord, run_episode  # noqa: F401
-
-
-def mean_ci(values) -> tuple[float, float]:
-    """Mean and half-width of its 95% confidence interval (0 for fewer than two values)."""
-    v = np.asarray([x for x in values if x is not None], dtype=np.float64)
-    if len(v) == 0:
-        return float("nan"), float("nan")
-    half = 1.96 * v.std(ddof=1) / math.sqrt(len(v)) if len(v) > 1 else 0.0
-    return float(v.mean()), float(half)
-
-
-def summarize(records: list[EpisodeRecord], policy: str = "") -> dict:
-    """Aggregate metrics (see module docstring) plus the per-episode records."""
-    everything = list(records)
-    failed = [r for r in everything if r.end_reason == FAILED]
-    records = [r for r in everything if r.end_reason != FAILED]
-    gs, gs_ci = mean_ci([r.grasp_success for r in records])
-    ae, ae_ci = mean_ci([r.action_efficiency for r in records])
-    done = [r for r in records if r.cleared]
-    vpg_gs, _ = mean_ci([r.grasp_success for r in done])
-    vpg_ae, _ = mean_ci([r.objects / r.actions for r in done if r.actions])
-    n = len(records)
-    return {
-        "policy": policy,
-        "episodes": n,
-        "completion": sum(r.cleared for r in records) / n if n else float("nan"),
-        "completion_paper": sum(r.table_emptied for r in records) / n if n else float("nan"),
-        "grasp_success": gs, "grasp_success_ci95": gs_ci,
-        "action_efficiency": ae, "action_efficiency_ci95": ae_ci,
-        "vpg_grasp_success": vpg_gs, "vpg_action_efficiency": vpg_ae,
-        "mean_actions": float(np.mean([r.actions for r in records])) if n else float("nan"),
-        "mean_pushes": float(np.mean([r.pushes for r in records])) if n else float("nan"),
-        "mean_lost": float(np.mean([r.lost for r in records])) if n else float("nan"),
-        "lost_by_grasp": sum(r.lost_by_grasp for r in records),
-        "lost_by_push": sum(r.lost_by_push for r in records),
-        "sim_errors": sum(r.sim_error is not None for r in records),
-        "decision_ms": float(np.mean([r.decision_ms for r in records])) if n else float("nan"),
-        "failed_episodes": len(failed),
-        "failed": [{"seed": r.seed, "error": r.error} for r in failed],
-        "per_episode": [asdict(r) for r in everything],
-    }
+from pushgrasp.episode import run_episode  # noqa: F401  (re-exported for the CLI)
+from pushgrasp.eval.metrics import (  # noqa: F401  (re-exported: the metrics evaluation uses)
+    CLEARED,
+    EMPTIED,
+    FAILED,
+    EpisodeRecord,
+    mean_ci,
+    summarize,
+)
 
 
 def evaluate(policy_name: str, seeds, workers: int | None = None, policy_kwargs=None,

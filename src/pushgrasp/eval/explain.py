@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from pushgrasp.models import normalize_heights
+from pushgrasp.models.grasp import normalize_heights
 
 
 def position_map(policy, heightmap: np.ndarray) -> np.ndarray:
@@ -53,7 +53,7 @@ def sweep(thresholds, episodes: int, workers=None, seed_start=None, policy_kwarg
           progress: bool = True, executor=None, jobs=None) -> list[dict]:
     """Evaluate the full system at each τ on the same episodes: `jobs` (evaluate.Jobs), else
     `episodes` test seeds from seed_start on the default scenes; one summary per τ."""
-    from pushgrasp import evaluate as ev
+    from pushgrasp.eval import evaluate as ev
 
     if jobs is None:
         start = ev.TEST_SEED_START if seed_start is None else seed_start

@@ -62,7 +62,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from pushgrasp.agents.vpg import (
+from pushgrasp.baselines.vpg.policy import (
     CHANGE_HEIGHT,
     CHANGE_PIXELS,
     GRASP,

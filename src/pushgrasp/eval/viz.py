@@ -150,17 +150,21 @@ def decision_picture(heightmap: np.ndarray, decision, cfg: SimConfig, path: str)
 
 def plot_push_curve(history: list[dict], path: str, window: int = 20) -> str:
     """Fig. 3c analogue: grasp success per episode (and its rolling mean) while the push
-    agent trains, with pushes per episode on a second axis."""
+    agent trains, with pushes per episode on a second axis. Episodes without a grasp have no
+    grasp success (None) and are left out of the first curve."""
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
-    if history:
-        ep = np.array([h["episode"] for h in history])
-        gs = np.array([h["grasp_success"] for h in history])
+    graded = [h for h in history if h["grasp_success"] is not None]
+    if graded:
+        ep = np.array([h["episode"] for h in graded])
+        gs = np.array([h["grasp_success"] for h in graded])
         ax.plot(ep, gs, ".", alpha=0.3, label="grasp success (episode)")
         k = min(window, len(gs))
         roll = np.convolve(gs, np.ones(k) / k, mode="valid")
         ax.plot(ep[k - 1:], roll, lw=2, label=f"rolling mean ({k} episodes)")
+    if history:
         ax2 = ax.twinx()
-        ax2.plot(ep, [h["pushes"] for h in history], color="tab:red", alpha=0.4, lw=1)
+        ax2.plot([h["episode"] for h in history], [h["pushes"] for h in history],
+                 color="tab:red", alpha=0.4, lw=1)
         ax2.set_ylabel("pushes per episode", color="tab:red")
     ax.set_xlabel("training episode"), ax.set_ylabel("grasp success"), ax.set_ylim(0, 1.05)
     ax.legend(loc="lower right", fontsize=8)

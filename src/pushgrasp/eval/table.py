@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pushgrasp.config import TEST_SEED_START
-from pushgrasp.evaluate import Jobs, evaluation_jobs
+from pushgrasp.eval.evaluate import Jobs, evaluation_jobs
 
 
 @dataclass(frozen=True)
@@ -396,7 +396,7 @@ def make_table(episodes: int, suite: str = "pile", workers: int | None = None,
     `out` is checked before any row runs and created only when a row has finished; the four
     table files are written into a temporary folder beside it and renamed in together
     (pushgrasp.outputs.atomic_dir), so a run that fails leaves no half-written table."""
-    from pushgrasp.evaluate import write_json
+    from pushgrasp.eval.evaluate import write_json
     from pushgrasp.outputs import atomic_dir, check_dir
 
     t = time.perf_counter()
@@ -517,11 +517,11 @@ def latency_benchmark(decisions: int = 30, objects: int = 25, seed: int = TEST_S
 def _untrained(name: str):
     """A policy with the architecture of `name` and fresh weights, for timing only."""
     if name == "vpg":
-        from pushgrasp.agents.vpg import VPGPolicy
+        from pushgrasp.baselines.vpg.policy import VPGPolicy
 
         return VPGPolicy()
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
-    from pushgrasp.agents.push import PushNets
     from pushgrasp.agents.system import FullSystemPolicy
+    from pushgrasp.models.push import PushNets
 
     return FullSystemPolicy(DualBranchGraspPolicy(), PushNets().eval(), threshold=0.7)

@@ -1,0 +1,101 @@
+"""The training pipeline: collect → pretrain → train grasp (→ train push), from scratch, timed;
+optionally both VPG baselines beside it (`pushgrasp pipeline` parses its options)."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+
+def _train_vpg_variants(steps: int, family: str, out_dir: str, command: str,
+                        camera: str = "exact") -> dict:
+    """Both VPG baselines, one after the other, on one core (run beside our stages)."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from pushgrasp.baselines.vpg.train import VPGTrainConfig, run_vpg_training
+
+    times = {}
+    for variant in ("vpg", "vpg-grasp-only"):
+        t = time.perf_counter()
+        cfg = VPGTrainConfig(variant=variant, steps=steps, scene_family=family, camera=camera)
+        run_vpg_training(cfg, str(Path(out_dir) / f"{variant}.safetensors"),
+                         str(Path(out_dir) / "logs" / variant), command=command, progress=False)
+        times[f"train_{variant}_s"] = time.perf_counter() - t
+    return times
+
+
+def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: int,
+                 grasps: int, eval_episodes: int = 0, progress: bool = True,
+                 pushes: int = 0, family: str = "mixture", oracle: str = "oracle-free",
+                 vpg_steps: int = 0, push_episodes: int | None = None,
+                 explore_clearance: bool = True, camera: str = "exact",
+                 command: str = "") -> dict:
+    """collect → pretrain → train grasp (→ train push when pushes > 0) from scratch; writes the
+    weights + cards into out_dir, each stage's logs and checkpoints under out_dir/logs/, and a
+    timing summary pipeline.json. With vpg_steps > 0 both VPG baselines are trained for that
+    many actions each in a second process, beside our stages after the collection (the two
+    cores are then shared: one for them, one for ours). camera is what every stage's agent sees
+    (SimConfig.camera; VPG's included). command is recorded in every model card."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from pushgrasp.train.collect import CollectConfig, collect
+    from pushgrasp.train.grasp_rl import GraspRLConfig, run_grasp_rl
+    from pushgrasp.train.pretrain import PretrainConfig, run_pretrain
+    from pushgrasp.weights import record_test_metrics, save_card
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cmd = command
+    times = {}
+    t0 = time.perf_counter()
+    meta = collect(CollectConfig(episodes=episodes, workers=workers, oracle=oracle,
+                                 scene_family=family, camera=camera), data, progress=progress)
+    times["collect_s"] = time.perf_counter() - t0
+    vpg_pool = vpg_job = None
+    if vpg_steps > 0:
+        vpg_pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
+        vpg_job = vpg_pool.submit(_train_vpg_variants, vpg_steps, family, str(out), cmd, camera)
+    t = time.perf_counter()
+    pre = str(out / "pretrained.safetensors")
+    run_pretrain(data, pre, PretrainConfig(epochs=epochs), run_dir=str(out / "logs" / "pretrain"),
+                 command=cmd, progress=progress)
+    times["pretrain_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    gr = str(out / "grasp.safetensors")
+    run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps, scene_family=family, camera=camera,
+                                        explore_clearance=explore_clearance),
+                 str(out / "logs" / "grasp"), data, command=cmd, progress=progress)
+    times["train_grasp_s"] = time.perf_counter() - t
+    if pushes > 0:
+        from pushgrasp.train.push_rl import PushRLConfig, run_push_rl
+
+        t = time.perf_counter()
+        push_cfg = PushRLConfig(pushes=pushes, scene_family=family, camera=camera)
+        if push_episodes:
+            push_cfg = dataclasses.replace(push_cfg, max_episodes=push_episodes)
+        run_push_rl(gr, str(out / "push.safetensors"), push_cfg,
+                    str(out / "logs" / "push"),
+                    command=cmd, progress=progress)
+        times["train_push_s"] = time.perf_counter() - t
+    if vpg_job is not None:
+        times.update(vpg_job.result())
+        vpg_pool.shutdown()
+    times["total_s"] = time.perf_counter() - t0
+    summary = {"command": cmd, "times": times, "data_examples": meta["examples"]}
+    if eval_episodes:
+        from pushgrasp.eval import evaluate as ev
+
+        for name, path in (("pretrained", pre), ("grasp", gr)):
+            recs = ev.evaluate(name, ev.test_seeds(eval_episodes), workers=workers,
+                               policy_kwargs={"weights": path}, progress=progress)
+            s = ev.summarize(recs, name)
+            s.pop("per_episode")
+            summary[f"eval_{name}"] = s
+            record_test_metrics(Path(path).with_suffix(".json"), f"evaluate: {name}", s,
+                                f"pushgrasp evaluate --policy {name} --weights {path} "
+                                f"--episodes {eval_episodes}")
+    save_card(summary, out / "pipeline.json")
+    return summary
