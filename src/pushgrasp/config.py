@@ -16,6 +16,31 @@ class ConfigError(ValueError):
     """An invalid configuration value; the message names the field."""
 
 
+# ---------------------------------------------------------------------------- shared facts
+# Each fact below is written here only (tests/test_config_facts.py keeps it so); the modules
+# that need one import it.
+
+WORKSPACE_SIZE = 0.5
+"""Side of the square workspace on the table (m), centred on the world origin."""
+WORKSPACE_BOUNDS = (-WORKSPACE_SIZE / 2, WORKSPACE_SIZE / 2, -WORKSPACE_SIZE / 2,
+                    WORKSPACE_SIZE / 2)
+"""(xmin, xmax, ymin, ymax) of the workspace (m): ±0.25 m."""
+OCCUPIED_HEIGHT = 0.005
+"""Metres: a heightmap pixel higher than this above the table is part of a block (5 mm)."""
+CHANGE_HEIGHT = 0.01
+"""Metres a heightmap pixel must move between two views to count as changed (1 cm, VPG's)."""
+DEFAULT_THRESHOLD = 0.7
+"""The full system's default push threshold τ (a grasp is executed when Q ≥ τ)."""
+
+TRAIN_SEED_START = 0
+"""Training and data collection use seeds [TRAIN_SEED_START, VALIDATION_SEED_START)."""
+VALIDATION_SEED_START = 900_000
+"""Seeds [VALIDATION_SEED_START, TEST_SEED_START) are kept for choosing settings; no training
+run draws them."""
+TEST_SEED_START = 1_000_000
+"""Evaluation uses seeds from here on, so test scenes are never trained on."""
+
+
 @dataclass(frozen=True)
 class GripperConfig:
     """Floating parallel-jaw gripper (slide x/y/z + yaw hinge, two coupled fingers)."""
@@ -104,7 +129,7 @@ class SimConfig:
     """The simulated table, camera and block distribution."""
 
     num_objects: int = 25
-    workspace_size: float = 0.5
+    workspace_size: float = WORKSPACE_SIZE
     """Side of the square workspace centred on the world origin; the table top is z = 0."""
     heightmap_size: int = 100
     """Pixels per heightmap side (5 mm/pixel on the default workspace)."""
@@ -312,13 +337,23 @@ class EpisodeConfig:
 PATCH_SIZE = 24
 """Side in pixels of the local patch the angle and push branches see (paper §2.2)."""
 
-TRAIN_SEED_START = 0
-"""Training and data collection use seeds [0, TEST_SEED_START)."""
-TEST_SEED_START = 1_000_000
-"""Evaluation uses seeds from here on, so test scenes are never trained on."""
 EPISODE_TIMEOUT_S = 600.0
 """Default wall-clock limit of one episode on a local worker process; a 25-block episode takes
 seconds, so only a hung one reaches it (see pushgrasp.executors)."""
+
+
+def check_training_seeds(first: int, count: int = 1, name: str = "seed_start") -> None:
+    """ConfigError unless the seeds [first, first + count) all lie in the training range
+    [TRAIN_SEED_START, VALIDATION_SEED_START): every trainer and collector checks its seeds
+    here, so that none trains on validation or test scenes."""
+    if not (isinstance(first, numbers.Integral) and not isinstance(first, bool)):
+        raise ConfigError(f"{name} must be an integer, got {first!r}")
+    last = int(first) + max(int(count), 1)
+    if not TRAIN_SEED_START <= first or last > VALIDATION_SEED_START:
+        span = f"{first}" if count <= 1 else f"[{first}, {last})"
+        raise ConfigError(f"{name}: training seeds {span} must lie in the training range "
+                          f"[{TRAIN_SEED_START}, {VALIDATION_SEED_START}) (validation seeds "
+                          f"start at {VALIDATION_SEED_START}, test seeds at {TEST_SEED_START})")
 
 
 def replace(cfg, **changes):

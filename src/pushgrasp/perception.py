@@ -21,6 +21,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from pushgrasp.config import WORKSPACE_BOUNDS, SimConfig
+
 
 @dataclass(frozen=True)
 class Projection:
@@ -52,8 +54,8 @@ def check_inputs(depth, intrinsics, camera_to_world) -> tuple[np.ndarray, np.nda
     return d.astype(np.float64), t
 
 
-def heightmap_from_depth(depth, intrinsics, camera_to_world, workspace=(-0.25, 0.25, -0.25, 0.25),
-                         size: int = 100) -> Projection:
+def heightmap_from_depth(depth, intrinsics, camera_to_world, workspace=WORKSPACE_BOUNDS,
+                         size: int = SimConfig.heightmap_size) -> Projection:
     """The size × size heightmap of `workspace` (xmin, xmax, ymin, ymax, metres) seen in `depth`."""
     d, t = check_inputs(depth, intrinsics, camera_to_world)
     xmin, xmax, ymin, ymax = (float(w) for w in workspace)

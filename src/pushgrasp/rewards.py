@@ -21,14 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from pushgrasp.config import PATCH_SIZE, SimConfig
+from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import crop_patch, line_pixels, pixel_to_world
 
 W_DIST = 0.5
 W_OPEN = 0.3
 LAMBDA_ANG = 0.2
-OCCUPIED_HEIGHT = 0.005
-"""Metres: a pixel higher than this above the table is part of a block."""
 D_MIN_UNIT = 0.01
 """d_min is measured in units of this many metres (centimetres)."""
 

@@ -22,9 +22,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pushgrasp.config import ConfigError, SimConfig
+from pushgrasp.config import DEFAULT_THRESHOLD, WORKSPACE_BOUNDS, ConfigError, SimConfig
 
-DEFAULT_WORKSPACE = (-0.25, 0.25, -0.25, 0.25)
+DEFAULT_WORKSPACE = WORKSPACE_BOUNDS
+"""The simulator's workspace (config.WORKSPACE_BOUNDS), the default for robot heightmaps."""
 
 
 @dataclass
@@ -117,7 +118,7 @@ more than 3 points of grasp success on the noisy camera, so the camera path ship
 with it (README, "On your own robot")."""
 
 
-def load_policy(name: str = CAMERA_POLICY, threshold: float | None = 0.7, weights=None,
+def load_policy(name: str = CAMERA_POLICY, threshold: float | None = DEFAULT_THRESHOLD, weights=None,
                 workspace=DEFAULT_WORKSPACE, **kwargs) -> RobotPolicy:
     """A shipped (or given-weights) policy ready for `decide` / `report` on robot heightmaps;
     threshold goes to the policies that take one (the full systems)."""

@@ -27,9 +27,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from pushgrasp.config import SimConfig
+from pushgrasp.config import OCCUPIED_HEIGHT, SimConfig
 from pushgrasp.geometry import direction_in_pixels
-from pushgrasp.rewards import OCCUPIED_HEIGHT
 
 NUM_ANGLES = 16
 """Yaws tested, every 180° / 16 = 11.25° (the closing axis is symmetric mod π)."""

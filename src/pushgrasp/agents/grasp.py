@@ -30,10 +30,9 @@ import torch
 from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
-from pushgrasp.config import PATCH_SIZE, SimConfig
+from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angle, wrap_half_turn
 from pushgrasp.models.grasp import GraspNets, normalize_heights
-from pushgrasp.rewards import OCCUPIED_HEIGHT
 
 SEARCH_FIRST = 32
 """The replacement search first checks only this many top-ranked pixels (a few ms); the

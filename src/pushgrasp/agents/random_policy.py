@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pushgrasp.agents.base import make_action
-
-_OCCUPIED = 0.005  # a pixel higher than this above the table shows a block
+from pushgrasp.config import OCCUPIED_HEIGHT
 
 
 class RandomPolicy:
@@ -24,7 +23,7 @@ class RandomPolicy:
 
     def act(self, obs: dict, info: dict) -> dict:
         hm = obs["heightmap"]
-        occupied = np.argwhere(hm > _OCCUPIED)
+        occupied = np.argwhere(hm > OCCUPIED_HEIGHT)
         if len(occupied) == 0:
             occupied = np.argwhere(np.ones_like(hm, dtype=bool))
         pixel = occupied[self.rng.integers(len(occupied))]

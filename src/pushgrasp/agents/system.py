@@ -39,11 +39,10 @@ from __future__ import annotations
 import numpy as np
 
 from pushgrasp.agents.base import make_action
-from pushgrasp.config import ConfigError, SimConfig
+from pushgrasp.config import CHANGE_HEIGHT, DEFAULT_THRESHOLD, ConfigError, SimConfig
 
 CHANGED_PIXELS = 10
 """A push changed the scene when at least this many heightmap pixels moved by > 1 cm."""
-CHANGE_HEIGHT = 0.01
 SAME_SURFACE = 0.01
 """Pixels within this height of the proposed pixel's belong to the same block top."""
 MAX_STEP_BACK = 12
@@ -86,8 +85,8 @@ def push_start(heightmap: np.ndarray, pixel, phi: float) -> np.ndarray:
     Walks from pixel along −φ while the height stays within SAME_SURFACE of the pixel's (and
     above the table), then FINGER_MARGIN pixels more; a pixel on the bare table is kept.
     """
+    from pushgrasp.config import OCCUPIED_HEIGHT
     from pushgrasp.geometry import direction_in_pixels
-    from pushgrasp.rewards import OCCUPIED_HEIGHT
 
     n = heightmap.shape[0]
     p = np.asarray(pixel, dtype=np.float64)
@@ -107,7 +106,7 @@ def push_start(heightmap: np.ndarray, pixel, phi: float) -> np.ndarray:
 class FullSystemPolicy:
     name = "full"
 
-    def __init__(self, grasp_policy, push_nets, threshold: float = 0.7, push_noise: float = 0.0,
+    def __init__(self, grasp_policy, push_nets, threshold: float = DEFAULT_THRESHOLD, push_noise: float = 0.0,
                  max_consecutive_pushes: int = 3,
                  alternatives: int = GATE_ALTERNATIVES):
         if not 0.0 <= float(threshold) <= 1.0:
@@ -204,7 +203,7 @@ class FullSystemPolicy:
         return action
 
 
-def build(weights, grasp_weights, threshold: float = 0.7,
+def build(weights, grasp_weights, threshold: float = DEFAULT_THRESHOLD,
           alternatives: int = GATE_ALTERNATIVES, **kw) -> FullSystemPolicy:
     """Registry builder: the push agent's weights and the grasp agent's it was trained against
     (agents/registry.py's spec supplies the shipped defaults)."""

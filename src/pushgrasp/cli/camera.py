@@ -18,7 +18,7 @@ from pushgrasp.cli.common import (
     _writable_file,
     scene_source_options,
 )
-from pushgrasp.config import TEST_SEED_START, ConfigError
+from pushgrasp.config import DEFAULT_THRESHOLD, TEST_SEED_START, WORKSPACE_BOUNDS, ConfigError
 
 
 def cmd_act(args) -> int:
@@ -40,7 +40,7 @@ def cmd_act(args) -> int:
 
     if "threshold" in kwargs:
         spec(args.policy).check({"threshold": kwargs["threshold"]})  # refused by non-gated ones
-    threshold = kwargs.pop("threshold", 0.7)
+    threshold = kwargs.pop("threshold", DEFAULT_THRESHOLD)
     policy = load_policy(args.policy, threshold=threshold, workspace=workspace, **kwargs)
     decision = policy.decide(projection.heightmap)
     from pushgrasp.outputs import strict, write_json
@@ -100,14 +100,14 @@ def add_commands(sub) -> None:
                    help='{"camera_to_world": 4×4}, OpenCV camera axes (x right, y down, z '
                         'forward) into the workspace frame (origin at the workspace centre on '
                         'the table, z up, metres)')
-    p.add_argument("--workspace", default="-0.25,0.25,-0.25,0.25", metavar="XMIN,XMAX,YMIN,YMAX",
+    p.add_argument("--workspace", default=",".join(f"{v:g}" for v in WORKSPACE_BOUNDS), metavar="XMIN,XMAX,YMIN,YMAX",
                    help="workspace rectangle in the world frame, metres (default %(default)s)")
     from pushgrasp.robot import CAMERA_POLICY
 
     p.add_argument("--policy", default=CAMERA_POLICY, choices=policy_names(), metavar="NAME",
                    help=f"policy: {', '.join(policy_names())} (default %(default)s)")
     p.add_argument("--threshold", type=float,
-                   help="push threshold τ of the full systems (default 0.7)")
+                   help=f"push threshold τ of the full systems (default {DEFAULT_THRESHOLD:g})")
     p.add_argument("--weights", metavar="FILE.safetensors", help=WEIGHTS_HELP)
     p.add_argument("--out", required=True, help="decision JSON file")
     p.add_argument("--picture", help="also draw the decision on the heightmap (PNG)")

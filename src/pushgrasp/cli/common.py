@@ -15,7 +15,13 @@ import shlex
 import sys
 
 from pushgrasp import overrides
-from pushgrasp.config import CAMERAS, EPISODE_TIMEOUT_S, SCENE_FAMILIES, ConfigError
+from pushgrasp.config import (
+    CAMERAS,
+    DEFAULT_THRESHOLD,
+    EPISODE_TIMEOUT_S,
+    SCENE_FAMILIES,
+    ConfigError,
+)
 
 WEIGHTS_HELP = ("weights instead of the shipped ones, for the network the policy loads: "
                 "grasp, pretrained, grasp-paper → the grasp agent (GraspNets); full → the push "
@@ -202,7 +208,7 @@ def policy_options(p, default_text: str) -> None:
                    help=f"policy to run: {', '.join(policy_names())} ({default_text})")
     p.add_argument("--weights", metavar="FILE.safetensors", help=WEIGHTS_HELP)
     p.add_argument("--threshold", type=float,
-                   help="push threshold τ in [0, 1] of the full system (default 0.7)")
+                   help=f"push threshold τ in [0, 1] of the full system (default {DEFAULT_THRESHOLD:g})")
     p.add_argument("--grasp-weights", help="full: the grasp agent's weights (default: the "
                                             "shipped grasp_for_push.safetensors)")
     p.add_argument("--clearance", action=argparse.BooleanOptionalAction, default=None,

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pushgrasp.config import TEST_SEED_START
+from pushgrasp.config import DEFAULT_THRESHOLD, TEST_SEED_START
 from pushgrasp.eval.evaluate import Jobs, evaluation_jobs
 
 
@@ -91,12 +91,12 @@ ROWS: tuple[Row, ...] = (
         published=Published(PAPER, 0.932, 0.638)),
     Row("pretrained", "Pretrained only", "pretrained", published=Published(PAPER, None, 0.273)),
     Row("grasp", "Grasp agent only", "grasp", published=Published(PAPER, 0.932, 0.638)),
-    Row("full-0.7", "Full System τ=0.7", "full", {"threshold": 0.7},
+    Row("full-0.7", "Full System τ=0.7", "full", {"threshold": DEFAULT_THRESHOLD},
         published=Published(PAPER, 1.0, 0.815, 0.764)),
     Row("full-0.8", "Full System τ=0.8", "full", {"threshold": 0.8},
         published=Published(PAPER, 1.0, 0.862, 0.739)),
     Row("full-0.7-first", "Full System τ=0.7, paper's gate (first proposal only)", "full",
-        {"threshold": 0.7, "alternatives": 0}, published=Published(PAPER, 1.0, 0.815, 0.764)),
+        {"threshold": DEFAULT_THRESHOLD, "alternatives": 0}, published=Published(PAPER, 1.0, 0.815, 0.764)),
 )
 
 
@@ -485,7 +485,7 @@ def latency_benchmark(decisions: int = 30, objects: int = 25, seed: int = TEST_S
         obs, info = env.reset(seed=seed + i)
         states.append((obs, info))
     policies, missing = {}, {}
-    for name, kw in (("vpg", {}), ("full", {"threshold": 0.7})):
+    for name, kw in (("vpg", {}), ("full", {"threshold": DEFAULT_THRESHOLD})):
         try:
             policies[name] = make_policy(name, **kw)
         except (ValueError, FileNotFoundError, OSError) as err:
@@ -524,4 +524,4 @@ def _untrained(name: str):
     from pushgrasp.agents.system import FullSystemPolicy
     from pushgrasp.models.push import PushNets
 
-    return FullSystemPolicy(DualBranchGraspPolicy(), PushNets().eval(), threshold=0.7)
+    return FullSystemPolicy(DualBranchGraspPolicy(), PushNets().eval(), threshold=DEFAULT_THRESHOLD)

@@ -7,7 +7,8 @@ fingers clear of its neighbours (agents.oracle.FreeSideOraclePolicy), in scenes 
 the paper's pretraining (centre of the tallest block, across its narrow side, loose piles).
 
 Scenes use seeds ``seed_start .. seed_start + episodes - 1``, all below
-``config.TEST_SEED_START``, so no test scene is ever collected. The dataset is one compressed
+``config.VALIDATION_SEED_START`` (``config.check_training_seeds``), so no validation or test
+scene is ever collected. The dataset is one compressed
 ``.npz`` of plain arrays (loaded with ``allow_pickle=False``):
 
 | key | shape | meaning |
@@ -31,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushgrasp.config import TEST_SEED_START, TRAIN_SEED_START, ConfigError, SimConfig
+from pushgrasp.config import TRAIN_SEED_START, ConfigError, SimConfig, check_training_seeds
 
 DATA_KEYS = ("heightmap", "pixel", "yaw", "seed", "meta")
 BLOCKED_KEYS = ("blocked_heightmap", "blocked_pixel", "blocked_yaw")
@@ -43,7 +44,7 @@ class CollectConfig:
     episodes: int = 150
     """Oracle episodes (25-block scenes); ~22 successful grasps each."""
     seed_start: int = TRAIN_SEED_START
-    """First training seed; the range must stay below config.TEST_SEED_START."""
+    """First training seed; the range must stay below config.VALIDATION_SEED_START."""
     workers: int = 2
     num_objects: int = 25
     oracle: str = "oracle-free"
@@ -68,10 +69,7 @@ class CollectConfig:
     def validate(self) -> CollectConfig:
         if self.episodes <= 0:
             raise ConfigError(f"episodes must be positive, got {self.episodes}")
-        if self.seed_start < TRAIN_SEED_START or self.seed_start + self.episodes > TEST_SEED_START:
-            raise ConfigError(
-                f"collection seeds [{self.seed_start}, {self.seed_start + self.episodes}) must lie "
-                f"in the training range [{TRAIN_SEED_START}, {TEST_SEED_START})")
+        check_training_seeds(self.seed_start, self.episodes)
         if self.workers <= 0:
             raise ConfigError(f"workers must be positive, got {self.workers}")
         from pushgrasp.executors import EXECUTORS

@@ -1,6 +1,6 @@
 """Stage 3 (paper §2.4): grasp RL from the pretrained networks.
 
-One process plays 25-block training scenes (seeds from ``seed_start``, below TEST_SEED_START)
+One process plays 25-block training scenes (seeds from ``seed_start``, below VALIDATION_SEED_START)
 with the dual-branch policy in exploration mode and updates after every grasp:
 
 * angle branch — TD3 (train/td3.py) on R_ang (Eq. 2), Gaussian noise ``angle_noise`` on θ;
@@ -31,9 +31,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError, SimConfig
+from pushgrasp.config import (
+    OCCUPIED_HEIGHT,
+    PATCH_SIZE,
+    ConfigError,
+    SimConfig,
+    check_training_seeds,
+)
 from pushgrasp.models.grasp import GraspNets, normalize_heights
-from pushgrasp.rewards import OCCUPIED_HEIGHT, angle_reward, position_reward
+from pushgrasp.rewards import angle_reward, position_reward
 from pushgrasp.train.checkpoint import CheckpointDir, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, grasp_fields
 from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config, position_update
@@ -44,7 +50,7 @@ class GraspRLConfig:
     grasps: int = 2500
     """Total grasp attempts (environment steps)."""
     seed_start: int = 500_000
-    """First training scene seed (collection uses 0…); must stay below TEST_SEED_START."""
+    """First training scene seed (collection uses 0…); the run's seeds must stay below VALIDATION_SEED_START."""
     seed: int = 0
     num_objects: int = 25
     scene_family: str = "mixture"
@@ -89,8 +95,8 @@ class GraspRLConfig:
             raise ConfigError("train grasp: grasps must be ≥ 0 and batch_size positive")
         if self.checkpoint_every < 0:
             raise ConfigError(f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
-        if not 0 <= self.seed_start < TEST_SEED_START - 100_000:
-            raise ConfigError(f"seed_start must be a training seed below {TEST_SEED_START - 100_000}")
+        # An episode grasps at least once, so the run draws at most `grasps` scenes.
+        check_training_seeds(self.seed_start, max(self.grasps, 1))
         return self
 
 
@@ -213,6 +219,7 @@ class GraspTrainer:
         while self.step < cfg.grasps:
             if done:
                 seed = cfg.seed_start + self.episode
+                check_training_seeds(seed, name="training scene seed")  # empty scenes skip one
                 self.policy.reset(seed)
                 obs, info = self.env.reset(seed=seed)
                 done = not info["blocks"]["ids"].size

@@ -37,10 +37,10 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from pushgrasp.config import PATCH_SIZE, ConfigError, SimConfig
+from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, ConfigError, SimConfig
 from pushgrasp.geometry import encode_grasp_angle, wrap_half_turn
 from pushgrasp.models.grasp import GraspNets, normalize_heights
-from pushgrasp.rewards import OCCUPIED_HEIGHT, angle_reward
+from pushgrasp.rewards import angle_reward
 
 
 @dataclass

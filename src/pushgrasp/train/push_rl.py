@@ -35,7 +35,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from pushgrasp.config import PATCH_SIZE, TEST_SEED_START, ConfigError, SimConfig
+from pushgrasp.config import (
+    DEFAULT_THRESHOLD,
+    PATCH_SIZE,
+    ConfigError,
+    SimConfig,
+    check_training_seeds,
+)
 from pushgrasp.eval.metrics import action_efficiency, grasp_success
 from pushgrasp.rewards import push_reward
 from pushgrasp.train.checkpoint import CheckpointDir, resume_run, rng_state
@@ -49,14 +55,14 @@ class PushRLConfig:
     """Push transitions to collect (the training budget)."""
     max_episodes: int = 600
     """Stop after this many episodes even if fewer pushes were made."""
-    threshold: float = 0.7
+    threshold: float = DEFAULT_THRESHOLD
     """Gate τ during training: push when Q(patch, θ) < τ."""
     horizon: int = 3
     """T in Eq. 3."""
     max_consecutive_pushes: int = 3
     """The gate's guard: after this many pushes in a row the grasp is executed (agents/system)."""
     seed_start: int = 700_000
-    """First training scene seed; below TEST_SEED_START."""
+    """First training scene seed; the run's seeds stay below VALIDATION_SEED_START."""
     seed: int = 0
     objects: int = 25
     """Blocks per training scene."""
@@ -95,8 +101,7 @@ class PushRLConfig:
             raise ConfigError(f"threshold τ must be within [0, 1], got {self.threshold}")
         if self.horizon <= 0 or self.pushes < 0 or self.batch_size <= 0:
             raise ConfigError("train push: horizon and batch_size must be positive, pushes ≥ 0")
-        if not 0 <= self.seed_start < TEST_SEED_START - 100_000:
-            raise ConfigError(f"seed_start must be a training seed below {TEST_SEED_START - 100_000}")
+        check_training_seeds(self.seed_start, self.max_episodes)  # one scene per episode
         if self.checkpoint_every < 0:
             raise ConfigError(f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
         return self

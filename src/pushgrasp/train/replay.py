@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from pushgrasp.config import PATCH_SIZE, SimConfig
+
 Fields = dict[str, tuple[tuple[int, ...], type]]
 
 
-def grasp_fields(size: int = 100, patch: int = 24) -> Fields:
+def grasp_fields(size: int = SimConfig.heightmap_size, patch: int = PATCH_SIZE) -> Fields:
     """Grasp transitions. Heightmaps as float16 metres (0.1 mm at these heights): half the
     memory."""
     return {"heightmap": ((size, size), np.float16), "pixel": ((2,), np.int64),
@@ -31,13 +33,13 @@ def grasp_fields(size: int = 100, patch: int = 24) -> Fields:
             "next_patch": ((patch, patch), np.float32), "done": ((), np.float32)}
 
 
-def push_fields(patch: int = 24) -> Fields:
+def push_fields(patch: int = PATCH_SIZE) -> Fields:
     """Push transitions: the patch at the pushed pixel, the push code [sinφ, cosφ], R_push."""
     return {"patch": ((patch, patch), np.float32), "code": ((2,), np.float32),
             "reward": ((), np.float32)}
 
 
-def vpg_fields(size: int = 100) -> Fields:
+def vpg_fields(size: int = SimConfig.heightmap_size) -> Fields:
     """VPG transitions with the stored target (label) and surprise |Q − y| for prioritized
     replay."""
     return {"heightmap": ((size, size), np.float16), "primitive": ((), np.int64),

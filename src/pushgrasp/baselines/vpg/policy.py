@@ -50,6 +50,7 @@ import torch
 from torch.nn import functional as F
 
 from pushgrasp.agents.base import make_action
+from pushgrasp.config import CHANGE_HEIGHT, OCCUPIED_HEIGHT
 from pushgrasp.models.vpg import (  # noqa: F401  (re-exported: the policy's public names)
     GRASP,
     NUM_ROTATIONS,
@@ -59,12 +60,8 @@ from pushgrasp.models.vpg import (  # noqa: F401  (re-exported: the policy's pub
     rotation_yaw,
 )
 
-OCCUPIED_HEIGHT = 0.005
-"""Metres; same value as rewards.OCCUPIED_HEIGHT (a pixel above it shows a block)."""
 PUSH_REACH_PX = 8
 """Pushes start within this many pixels (4 cm) of a block pixel."""
-CHANGE_HEIGHT = 0.01
-"""Metres a heightmap pixel must move to count as changed (VPG's 1 cm)."""
 CHANGE_PIXELS = 48
 """Changed pixels above which the scene changed: VPG's 300 pixels on its 2 mm heightmap are
 12 cm²; the same area on our 5 mm pixels is 300·(2/5)² = 48 pixels."""

@@ -40,7 +40,7 @@ Decisions (documented and tested where testable):
   pass and 0.91 after three. ``--optimizer sgd --lr 1e-4`` restores VPG's values.
 * **Training scenes**: ``num_objects`` = 10 blocks, as VPG trained with 10 objects (tested with
   30); seeds from ``seed_start`` = 300 000 up (training range, disjoint from the oracle
-  collection's 0–200 000 and from the test seeds ≥ 1 000 000). An episode ends by the env's
+  collection's 0–200 000, below the validation and test seeds; ``config.check_training_seeds``). An episode ends by the env's
   rules (cleared, 10 failed grasps in a row, action cap), then the next seed is loaded.
 * **Resume**: checkpoints (train/checkpoint.py) commit the weights, the optimizer, counters,
   RNG states and the replay memory as one unit (safetensors + JSON, no pickle). They are written
@@ -73,7 +73,7 @@ from pushgrasp.baselines.vpg.policy import (
     candidate_masks,
     scene_changed,
 )
-from pushgrasp.config import TEST_SEED_START, ConfigError, SimConfig
+from pushgrasp.config import ConfigError, SimConfig, check_training_seeds
 from pushgrasp.train.checkpoint import CheckpointDir, load_optimizer, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, vpg_fields
 
@@ -133,9 +133,7 @@ class VPGTrainConfig:
             raise ConfigError(f"steps must be positive, got {self.steps}")
         if self.num_objects <= 0:
             raise ConfigError(f"num_objects must be positive, got {self.num_objects}")
-        if not 0 <= self.seed_start < TEST_SEED_START:
-            raise ConfigError(f"seed_start must lie in the training range [0, {TEST_SEED_START}),"
-                              f" got {self.seed_start}")
+        check_training_seeds(self.seed_start, self.steps)  # an episode takes ≥ 1 action
         if not 0.0 <= self.gamma < 1.0:
             raise ConfigError(f"gamma must be within [0, 1), got {self.gamma}")
         if self.optimizer not in ("adam", "sgd"):
@@ -281,6 +279,7 @@ class VPGTrainer:
     # ------------------------------------------------------------------ rollout
     def _new_episode(self):
         seed = self.cfg.seed_start + self.episode
+        check_training_seeds(seed, name="training scene seed")  # empty scenes skip one
         obs, info = self.env.reset(seed=seed)
         return obs, info
 
