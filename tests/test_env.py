@@ -9,7 +9,7 @@ from pushgrasp.env import ClutterEnv
 
 
 def test_check_env_passes():
-    env = gym.make("pushgrasp/Clutter-v0", num_objects=2)
+    env = gym.make("pushgrasp/Clutter-v1", num_objects=2)
     check_env(env.unwrapped, skip_render_check=False)
 
 
@@ -92,3 +92,24 @@ def test_render_is_a_colour_top_view():
     assert image.shape == (100, 100, 3) and image.dtype == np.uint8
     occupied = env.heightmap > 0.005
     assert np.abs(image[occupied].astype(int) - image[~occupied].mean(0)).sum() > 0
+
+
+def test_reset_refuses_an_unknown_option_key_naming_it():
+    env = ClutterEnv(num_objects=2)
+    with pytest.raises(ValueError, match="'sceen'") as err:
+        env.reset(options={"sceen": {}})
+    assert "\n" not in str(err.value)
+    with pytest.raises(ValueError, match="'blocks'"):
+        env.reset(options={"scene": {"blocks": []}})
+
+
+def test_the_env_is_documented_as_gymnasium_documents_one():
+    import gymnasium as gym
+
+    doc = ClutterEnv.__doc__
+    for section in ("## Action Space", "## Observation Space", "## Rewards", "## Episode End",
+                    "## Arguments", "## Version History"):
+        assert section in doc, section
+    for family in ("Clutter", "Pile", "Dense", "Packed", "Tight", "Mixture"):
+        assert f"pushgrasp/{family}-v1" in gym.registry
+        assert f"pushgrasp/{family}-v0" not in gym.registry

@@ -82,10 +82,10 @@ def test_mixture_draws_every_family_and_gym_ids_pick_theirs():
         env.scene.reset(np.random.default_rng(seed))
         seen.add(env.scene.family)
     assert seen == {"pile", "dense", "packed", "tight"}
-    assert gym.make("pushgrasp/Tight-v0").unwrapped.sim_cfg.scene_family == "tight"
-    packed = gym.make("pushgrasp/Packed-v0").unwrapped
+    assert gym.make("pushgrasp/Tight-v1").unwrapped.sim_cfg.scene_family == "tight"
+    packed = gym.make("pushgrasp/Packed-v1").unwrapped
     assert packed.sim_cfg.scene_family == "packed"
-    assert gym.make("pushgrasp/Clutter-v0").unwrapped.sim_cfg.scene_family == "pile"
+    assert gym.make("pushgrasp/Clutter-v1").unwrapped.sim_cfg.scene_family == "pile"
 
 
 def test_bad_family_settings_name_the_field():

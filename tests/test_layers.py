@@ -13,6 +13,7 @@ LAYERS = [
     {"geometry", "outputs", "overrides", "eval", "eval.metrics"},
     {"sim", "scenes", "rewards", "models", "weights"},
     {"perception"},
+    {"views"},
     {"env"},
     {"agents", "eval.viz", "eval.benchmark"},
     {"episode", "robot", "wrappers"},

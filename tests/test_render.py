@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from pushgrasp.config import SimConfig
-from pushgrasp.env import GRIPPER_RGB, ClutterEnv, draw_gripper
+from pushgrasp.env import ClutterEnv
+from pushgrasp.sim.drawing import GRIPPER_RGB, draw_gripper
 
 CFG = SimConfig()
 WHITE = np.array(GRIPPER_RGB)

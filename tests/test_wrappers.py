@@ -86,7 +86,7 @@ def test_the_wrapped_env_executes_what_the_dict_env_would():
 def test_wrappers_work_on_a_registered_id_with_another_grid():
     from pushgrasp.config import SimConfig
 
-    env = HeightmapImage(BoxAction(gym.make("pushgrasp/Clutter-v0", num_objects=1,
+    env = HeightmapImage(BoxAction(gym.make("pushgrasp/Clutter-v1", num_objects=1,
                                             sim=SimConfig(heightmap_size=64))))
     obs, _ = env.reset(seed=0)
     assert obs.shape == (1, 64, 64) and env.unwrapped.action_space["pixel"].high[0] == 63

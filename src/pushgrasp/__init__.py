@@ -6,8 +6,9 @@ from pushgrasp.robot import load_policy  # noqa: F401  (the Policy API for robot
 
 __version__ = "0.1.0"
 
-register(id="pushgrasp/Clutter-v0", entry_point="pushgrasp.env:ClutterEnv")
-# One id per scene family (pushgrasp.sim.families); Clutter-v0 is the pile family.
+register(id="pushgrasp/Clutter-v1", entry_point="pushgrasp.env:ClutterEnv")
+# One id per scene family (pushgrasp.sim.families); Clutter-v1 is the pile family. The version
+# history is in ClutterEnv's docstring (v1: the contact physics of a real gripper).
 for _family in ("Pile", "Dense", "Packed", "Tight", "Mixture"):
-    register(id=f"pushgrasp/{_family}-v0", entry_point="pushgrasp.env:make_family_env",
+    register(id=f"pushgrasp/{_family}-v1", entry_point="pushgrasp.env:make_family_env",
              kwargs={"family": _family.lower()})

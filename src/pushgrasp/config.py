@@ -20,6 +20,8 @@ class ConfigError(ValueError):
 # Each fact below is written here only (tests/test_config_facts.py keeps it so); the modules
 # that need one import it.
 
+GRASP, PUSH = 0, 1
+"""The env's action encoding of the two primitives (action["primitive"])."""
 WORKSPACE_SIZE = 0.5
 """Side of the square workspace on the table (m), centred on the world origin."""
 WORKSPACE_BOUNDS = (-WORKSPACE_SIZE / 2, WORKSPACE_SIZE / 2, -WORKSPACE_SIZE / 2,
@@ -54,7 +56,8 @@ class GripperConfig:
     finger_length: float = 0.050
     """Vertical finger length below the palm."""
     finger_force: float = 20.0
-    """Force limit of the finger actuator (N); DESIGN.md measured ≥ 15 N as necessary."""
+    """Force limit of the finger actuator (N); measured on this simulator, at least 15 N is
+    needed for a grasp to hold."""
     finger_friction: float = 0.8
     """Sliding friction of the finger pads (μ), used as it is for every finger–block and
     finger–table contact: the finger geoms have contact priority 1 (sim.scene.build_mjcf), and
@@ -165,7 +168,7 @@ class SimConfig:
     """Block density (kg/m³) drawn per episode when randomize_physics: ×0.5 to ×2 of 500."""
     finger_force_range: tuple[float, float] = (15.0, 25.0)
     """Finger force limit (N) drawn per episode when randomize_physics (15 N was the least
-    that held, DESIGN.md; 20 N is the default)."""
+    that held, measured on this simulator; 20 N is the default)."""
     settle_time: float = 1.5
     """Longest simulated time a drop may take to come to rest."""
     settle_speed: float = 0.01
@@ -291,7 +294,8 @@ MAX_OBJECTS = 100
 HEIGHTMAP_SIZES = (16, 512)
 """Smallest and largest heightmap side in pixels (SimConfig.heightmap_size)."""
 MAX_TIMESTEP = 0.01
-"""Longest physics step (s); grasps need about 2 ms (DESIGN.md), 5 ms with defaults failed."""
+"""Longest physics step (s); grasps need about 2 ms (measured on this simulator: with 5 ms
+and the default gripper they failed)."""
 
 
 def _is_real(x) -> bool:
@@ -325,7 +329,7 @@ def _integer(name: str, value, lo: int, hi: int, what: str | None = None) -> Non
 
 @dataclass(frozen=True)
 class EpisodeConfig:
-    """When an episode ends (DESIGN.md, metric definitions)."""
+    """When an episode ends (the metrics over episodes are in eval.metrics)."""
 
     max_consecutive_failures: int = 10
     """Truncate after this many failed grasps in a row."""

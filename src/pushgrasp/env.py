@@ -1,25 +1,6 @@
-"""Gymnasium environment ``pushgrasp/Clutter-v0``: clear a table of blocks by grasping and pushing.
-
-| | |
-|---|---|
-| Observation | ``Dict(heightmap=Box(0, 1, (100, 100), float32))`` — metres above the table, top-down, 5 mm/pixel, row ↔ −y, col ↔ +x (see `geometry`). |
-| Action | ``Dict(primitive=Discrete(2), pixel=Box(0, 99, (2,)), angle=Box(−π, π, (1,)))``; primitive 0 = grasp at pixel (row, col) with the finger-closing axis at world yaw `angle`; 1 = push from pixel for 10 cm along world direction `angle`. Pixels may be float; they are rounded. |
-| Reward | 1 for a successful grasp, else 0 (the learning agents compute their own shaped rewards from `info`). |
-| Terminated | every block is off the table (grasped or lost). |
-| Truncated | `max_consecutive_failures` failed grasps in a row, the action cap `ceil(actions_per_object × num_objects) + max_consecutive_failures`, or a physics blow-up (`info["sim_error"]`). |
-| Info | `grasp_success`, `is_success` (table cleared), `primitive`, counts `grasps`, `successes`, `pushes`, `actions`, `picked`, `lost`, `consecutive_failures`, `end_reason`, `sim_error`, `push_aborted` (after a step: the guarded push descent touched a block early and the push was called off), and `blocks`: ground truth of the blocks on the table (`ids`, `pixel` (n, 2) centre pixels, `yaw` closing yaw across the narrower side, `height` top above the table, `half_sizes`, `rot` (n, 3, 3) orientations (columns: the block's axes), `top_view` (H, W) index into these of the block each pixel sees, −1 for table), `family`, the scene family of the episode, and `physics`: the episode's contact physics (`finger_friction`, `block_friction`, `block_density`, `finger_force`; drawn per episode with `sim.randomize_physics`). |
-| Scenes | `sim.scene_family`: `pile` (25 boxes of 2–5 cm dropped near the centre; the default), `dense` (25 boxes of 2–8 cm dropped into a 25 cm square), `packed` (rows, grids and slabs laid edge to edge with 0–5 mm gaps at random yaws, plus a few loose blocks; placed, then settled) `tight` (flush grids of cubes and rows of books in which no block has a clear antipodal grasp until something is pushed) or `mixture` (one of the four per episode, `sim.mixture_weights`); see `pushgrasp.sim.families`. Gymnasium ids `pushgrasp/Clutter-v0` (= `Pile-v0`), `Dense-v0`, `Packed-v0`, `Tight-v0`, `Mixture-v0`. |
-| Arguments | `num_objects` (25), `sim` (a `SimConfig`), `episode` (an `EpisodeConfig`), `render_mode` ("rgb_array"). |
-
-``reset(seed=s)`` fully determines the scene; ``reset(options={"scene": {"half_sizes": ...,
-"poses": ...}})`` places given blocks instead of dropping random ones.
-
-The env refuses what it cannot simulate, with a ValueError naming the field and its state
-unchanged: an invalid SimConfig (at construction, `SimConfig.validate`); a given scene that is
-malformed or that holds a block outside the workspace, two overlapping blocks, or a block
-whose smallest side does not fit between the open fingers (`scenes.validate_options`, the
-validator scene files go through too); an action whose primitive is not exactly 0 or 1
-(1.7, True and "1" are refused, not truncated), or whose pixel or angle is out of range.
+"""The Gymnasium environment ``pushgrasp/Clutter-v1`` (and one id per scene family): clear a
+table of blocks by grasping and pushing. :class:`ClutterEnv` documents it the way Gymnasium
+documents its environments; drawing lives in `sim.drawing`, camera selection in `views`.
 """
 
 from __future__ import annotations
@@ -31,13 +12,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pushgrasp.config import EpisodeConfig, SimConfig
-from pushgrasp.geometry import direction_in_pixels, world_to_pixel_index
+from pushgrasp.config import GRASP, PUSH, EpisodeConfig, SimConfig
+from pushgrasp.geometry import world_to_pixel_index
 from pushgrasp.sim import primitives
-from pushgrasp.sim.camera import HeightmapCamera
+from pushgrasp.sim.drawing import draw_gripper
 from pushgrasp.sim.scene import BlockSet, Scene, SimError
+from pushgrasp.views import HeightmapView
 
-GRASP, PUSH = 0, 1
+RESET_OPTIONS = ("scene",)
+"""The keys reset(options=...) takes; any other is a ValueError naming it."""
 
 
 def closing_yaw(rot: np.ndarray, half_sizes: np.ndarray) -> np.ndarray:
@@ -72,72 +55,87 @@ def _primitive(value) -> int:
     return int(v)
 
 
-GRIPPER_RGB = (255, 255, 255)
-"""Colour render() draws the gripper in (blocks are saturated colours, the table grey)."""
-
-
-def _fill_polygon(image: np.ndarray, corners: np.ndarray, rgb) -> None:
-    """Colour the pixels of image whose centres lie inside the convex polygon corners (k, 2)
-    in (row, col), edges included."""
-    n_rows, n_cols = image.shape[:2]
-    lo = np.clip(np.floor(corners.min(0)).astype(int), 0, [n_rows - 1, n_cols - 1])
-    hi = np.clip(np.ceil(corners.max(0)).astype(int), 0, [n_rows - 1, n_cols - 1])
-    rows, cols = np.mgrid[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1]
-    pts = np.stack([rows.ravel(), cols.ravel()], axis=1).astype(np.float64)
-    edges = np.roll(corners, -1, axis=0) - corners
-    rel = pts[:, None, :] - corners[None, :, :]
-    cross = edges[None, :, 0] * rel[:, :, 1] - edges[None, :, 1] * rel[:, :, 0]
-    inside = np.all(cross >= -1e-9, axis=1) | np.all(cross <= 1e-9, axis=1)
-    image[pts[inside, 0].astype(int), pts[inside, 1].astype(int)] = rgb
-
-
-def _draw_segment(image: np.ndarray, start, end, rgb) -> None:
-    """Colour the pixels along the segment start → end (row, col), clipped to the image."""
-    start, end = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
-    steps = max(2, int(np.ceil(4 * np.linalg.norm(end - start))) + 1)
-    pts = np.rint(start + np.linspace(0, 1, steps)[:, None] * (end - start)).astype(int)
-    keep = np.all((pts >= 0) & (pts < image.shape[:2]), axis=1)
-    image[pts[keep, 0], pts[keep, 1]] = rgb
-
-
-def draw_gripper(image: np.ndarray, primitive: int, pixel, angle: float, cfg: SimConfig,
-                 rgb=GRIPPER_RGB) -> np.ndarray:
-    """Draw an executed action on a top view (H, W, 3) in place, in heightmap pixels.
-
-    A grasp (0) draws the open gripper's two finger footprints at ``pixel``: each finger
-    ``finger_thickness`` along the closing axis (world yaw ``angle``) by ``finger_width``
-    across it, its inner face ``max_opening / 2`` from the centre (at least one pixel each way,
-    so fingers stay visible on coarse grids). A push (1) draws an arrow from ``pixel``,
-    ``push_length`` along ``angle``. Returns image.
-    """
-    g, s = cfg.gripper, cfg.pixel_size
-    p = np.asarray(pixel, dtype=np.float64)
-    along, across = direction_in_pixels(angle), direction_in_pixels(angle + np.pi / 2)
-    if int(primitive) == GRASP:
-        half_t = max(g.finger_thickness / 2 / s, 0.5)
-        half_w = max(g.finger_width / 2 / s, 1.0)
-        offset = g.max_opening / 2 / s + half_t
-        for side in (1, -1):
-            c = p + side * offset * along
-            corners = np.array([c + a * half_t * along + b * half_w * across
-                                for a, b in ((1, 1), (1, -1), (-1, -1), (-1, 1))])
-            _fill_polygon(image, corners, rgb)
-    else:
-        end = p + along * g.push_length / s
-        _draw_segment(image, p, end, rgb)
-        head = max(2.0, 0.25 * g.push_length / s)
-        for turn in (np.pi * 5 / 6, -np.pi * 5 / 6):
-            _draw_segment(image, end, end + head * direction_in_pixels(angle + turn), rgb)
-    return image
-
-
 def make_family_env(family: str, sim: SimConfig | None = None, **kwargs) -> ClutterEnv:
-    """A ClutterEnv whose scenes come from `family` (the entry point of pushgrasp/<Family>-v0)."""
+    """A ClutterEnv whose scenes come from `family` (the entry point of pushgrasp/<Family>-v1)."""
     sim = dataclasses.replace(sim or SimConfig(), scene_family=family)
     return ClutterEnv(sim=sim, **kwargs)
 
 
 class ClutterEnv(gym.Env):
+    """Clear a table of blocks with a parallel-jaw gripper that grasps and pushes.
+
+    ## Description
+    Blocks are dropped (or laid, by scene family) on a 0.5 m square table; the agent sees a
+    top-down heightmap and picks blocks off the table one grasp at a time, pushing blocks
+    apart where no grasp holds. ``reset(seed=s)`` fully determines the scene.
+
+    ## Action Space
+    ``Dict(primitive=Discrete(2), pixel=Box(0, N − 1, (2,)), angle=Box(−π, π, (1,)))``:
+    primitive 0 grasps at heightmap pixel (row, col) with the finger-closing axis at world yaw
+    ``angle``; 1 pushes from the pixel for ``gripper.push_length`` (10 cm) along world
+    direction ``angle``. Pixels may be float; they are rounded. A primitive that is not
+    exactly 0 or 1 (1.7, True and "1" are refused, not truncated), or a pixel or angle out of
+    range, is a ValueError naming the field.
+
+    ## Observation Space
+    ``Dict(heightmap=Box(0, 1, (N, N), float32))``, N = ``sim.heightmap_size`` (100): metres
+    above the table, top-down, 5 mm/pixel, row ↔ −y, col ↔ +x (see `geometry`); exact, or
+    projected from a simulated depth camera (``sim.camera``, `views`).
+
+    ## Rewards
+    1 for a successful grasp, else 0 (the learning agents compute their own shaped rewards
+    from ``info``, `rewards`).
+
+    ## Starting State
+    ``sim.scene_family``: ``pile`` (25 boxes of 2–5 cm dropped near the centre; the default),
+    ``dense`` (25 boxes of 2–8 cm dropped into a 25 cm square), ``packed`` (rows, grids and
+    slabs laid edge to edge with 0–5 mm gaps at random yaws, plus a few loose blocks; placed,
+    then settled), ``tight`` (flush grids of cubes and rows of books in which no block has a
+    clear antipodal grasp until something is pushed) or ``mixture`` (one of the four per
+    episode, ``sim.mixture_weights``); see `sim.families`. ``reset(options={"scene":
+    {"half_sizes": ..., "poses": ..., "rgb": ...}})`` places given blocks instead; a malformed
+    scene, a block outside the workspace, two overlapping blocks or a block whose smallest side
+    does not fit between the open fingers is a ValueError (`scenes.validate_options`, the
+    validator scene files go through too). ``"scene"`` is the only key of ``options``; an
+    unknown key there or in ``options["scene"]`` is a one-line ValueError naming it. A refused
+    reset leaves the env as it was.
+
+    ## Episode End
+    Terminated: every block is off the table (grasped or lost). Truncated:
+    ``max_consecutive_failures`` (10) failed grasps in a row, the action cap
+    ``ceil(actions_per_object × num_objects) + max_consecutive_failures``, or a physics blow-up
+    (``info["sim_error"]``).
+
+    ## Info
+    ``grasp_success``, ``is_success`` (table cleared), ``primitive``, counts ``grasps``,
+    ``successes``, ``pushes``, ``actions``, ``picked``, ``lost``, ``consecutive_failures``,
+    ``end_reason``, ``sim_error``, ``push_aborted`` (after a step: the guarded push descent
+    touched a block early and the push was called off), ``blocks``: ground truth of the blocks
+    on the table (``ids``, ``pixel`` (n, 2) centre pixels, ``yaw`` closing yaw across the
+    narrower side, ``height`` top above the table, ``half_sizes``, ``rot`` (n, 3, 3)
+    orientations (columns: the block's axes), ``top_view`` (H, W) index into these of the
+    block each pixel sees, −1 for table), ``family``, the episode's scene family, and
+    ``physics``: its contact physics (``finger_friction``, ``block_friction``,
+    ``block_density``, ``finger_force``; drawn per episode with ``sim.randomize_physics``).
+
+    ## Arguments
+    ``num_objects`` (25), ``sim`` (a `SimConfig`; refused at construction unless
+    ``SimConfig.validate`` passes), ``episode`` (an `EpisodeConfig`), ``render_mode``
+    (``"rgb_array"``: :meth:`render` gives the colour top view with the last action drawn).
+    Gymnasium ids: ``pushgrasp/Clutter-v1`` (= ``Pile-v1``), ``Dense-v1``, ``Packed-v1``,
+    ``Tight-v1``, ``Mixture-v1``; ``gym.make(id, **arguments)``.
+
+    ## Version History
+    * v1: contact physics of a real gripper. The finger pads' friction is 0.8 (was 1.5) and is
+      used as it is for every finger contact (the finger geoms have contact priority 1, where
+      MuJoCo would otherwise take the larger of the two frictions); blocks and table 0.5 (was
+      1.0); block density 500 kg/m³; optionally randomised per episode
+      (``sim.randomize_physics``). Unknown keys of ``reset(options)`` are refused.
+    * v0: initial release (finger friction 1.5, block and table friction 1.0, block density
+      500 kg/m³). The v0 ids outlived the change to v1's physics (``Tight-v0`` never ran
+      v0's); from this release the ids name the physics they run.
+    """
+
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
     def __init__(self, num_objects: int | None = None, sim: SimConfig | None = None,
@@ -159,7 +157,10 @@ class ClutterEnv(gym.Env):
             "angle": spaces.Box(-np.pi, np.pi, (1,), dtype=np.float32),
         })
         self.scene = Scene(self.sim_cfg)
-        self.camera = HeightmapCamera(self.sim_cfg)
+        self.view = HeightmapView(self.sim_cfg)
+        """What the agent sees the table through (sim_cfg.camera; pushgrasp.views)."""
+        self.camera = self.view.camera
+        """The exact top-down camera: the colour view and the blocks' top view."""
         self.max_actions = (math.ceil(self.episode_cfg.actions_per_object * self.sim_cfg.num_objects)
                             + self.episode_cfg.max_consecutive_failures)
         self._heightmap = np.zeros((n, n), dtype=np.float32)
@@ -171,19 +172,17 @@ class ClutterEnv(gym.Env):
         # Refuse what cannot be simulated before anything changes (ValueError naming the field).
         if options is not None and not isinstance(options, dict):
             raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = [k for k in (options or {}) if k not in RESET_OPTIONS]
+        if unknown:
+            raise ValueError(f"reset options: unknown key {unknown[0]!r}; the keys are "
+                             f"{', '.join(map(repr, RESET_OPTIONS))}")
         scene_spec = (options or {}).get("scene")
         if scene_spec is not None:
             from pushgrasp.scenes import validate_options
 
             given = validate_options(scene_spec, self.sim_cfg)
         super().reset(seed=seed)
-        if self.sim_cfg.camera == "projected-noisy":  # its own stream: scenes stay as without it
-            from pushgrasp.sim import rgbd_camera as rc
-
-            self._camera_rng = np.random.default_rng(
-                [int(self.np_random.bit_generator.state["state"]["state"] % 2**63), 17])
-            self._true_camera_pose = rc.DepthNoise().miscalibrate(rc.overhead_pose(),
-                                                                  self._camera_rng)
+        self.view.reset(self.np_random)  # draws nothing from np_random: scenes stay as without it
         if scene_spec is not None:
             half, poses, rgb = given
             if rgb is None:
@@ -278,23 +277,7 @@ class ClutterEnv(gym.Env):
 
     def _refresh(self) -> None:
         pos, rot, half, _ = self.scene.active_boxes()
-        if self.sim_cfg.camera == "exact":
-            self._heightmap = self.camera.heightmap(pos, rot, half)
-            return
-        from pushgrasp.perception import heightmap_from_depth
-        from pushgrasp.sim import rgbd_camera as rc
-
-        k, believed = rc.default_intrinsics(), rc.overhead_pose()
-        true_pose, noise = believed, None
-        if self.sim_cfg.camera == "projected-noisy":
-            noise = rc.DepthNoise()
-            true_pose = self._true_camera_pose
-        depth = rc.depth_image(k, true_pose, pos, rot, half)
-        if noise is not None:
-            depth = noise.apply(depth, self._camera_rng)
-        ws = self.sim_cfg.workspace_size / 2
-        self._heightmap = heightmap_from_depth(depth, k, believed, (-ws, ws, -ws, ws),
-                                               self.sim_cfg.heightmap_size).heightmap
+        self._heightmap = self.view.heightmap(pos, rot, half)
 
     def _obs(self) -> dict:
         return {"heightmap": self._heightmap.copy()}

@@ -21,7 +21,7 @@ Use::
     import gymnasium as gym
     from pushgrasp.wrappers import BoxAction, HeightmapImage
 
-    env = HeightmapImage(BoxAction(gym.make("pushgrasp/Clutter-v0", num_objects=5)),
+    env = HeightmapImage(BoxAction(gym.make("pushgrasp/Clutter-v1", num_objects=5)),
                          height_scale=0.1)  # 10 cm → 1.0, as the project's own networks
     obs, info = env.reset(seed=0)          # obs: (1, 100, 100) float32
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())

@@ -11,10 +11,10 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from pushgrasp.config import GRASP, PUSH  # noqa: F401  (the primitives' Q maps are keyed by these)
 from pushgrasp.models.grasp import normalize_heights
 
 NUM_ROTATIONS = 16
-GRASP, PUSH = 0, 1
 PADDED = 144
 """Side of the zero-padded map the networks see (≥ 100·√2, multiple of 4)."""
 

@@ -48,7 +48,7 @@ def _hsv_to_rgb(h, s, v) -> np.ndarray:
 
 
 def build_mjcf(cfg: SimConfig, blocks: BlockSet, physics: ContactPhysics | None = None) -> str:
-    """MJCF text of the table, the floating gripper and the blocks (DESIGN.md contact settings).
+    """MJCF text of the table, the floating gripper and the blocks (contact settings below).
 
     Friction: between geoms of equal contact priority MuJoCo takes the larger of the two
     coefficients, and with unequal priorities the higher-priority geom's. The fingers have
