@@ -5,7 +5,7 @@ import pytest
 
 from pushgrasp import scenes
 from pushgrasp.agents import clearance
-from pushgrasp.agents.grasp import DualBranchGraspPolicy
+from pushgrasp.agents.grasp import DualBranchGraspPolicy, GraspDecision
 from pushgrasp.agents.oracle import FreeSideOraclePolicy, OraclePolicy
 from pushgrasp.config import SimConfig, replace
 from pushgrasp.env import ClutterEnv
@@ -106,18 +106,25 @@ def test_table_noise_below_the_occupied_height_does_not_block_a_small_block():
 def test_grasp_agent_replaces_a_blocked_proposal_and_reports_a_blocked_scene():
     policy = DualBranchGraspPolicy(nets=GraspNets(), clearance=True)
     d = policy.decide(grid())
-    assert d["clear"] is True and clearance.is_clear(grid(), d["pixel"], d["theta"], CFG)
+    assert d.clear is True and clearance.is_clear(grid(), d.pixel, d.theta, CFG)
     # a 12 cm square slab is wider than the opening every way: only its corners can be taken
     slab = box_map([(-0.06, 0.06, -0.06, 0.06, 0.03)])
     d = policy.decide(slab)
-    xy = CFG.pixel_size * (np.asarray(d["pixel"])[::-1] - 49.5) * [1, -1]
-    assert d["clear"] is True and np.all(np.abs(np.abs(xy) - 0.06) < 0.02)
+    xy = CFG.pixel_size * (np.asarray(d.pixel)[::-1] - 49.5) * [1, -1]
+    assert d.clear is True and np.all(np.abs(np.abs(xy) - 0.06) < 0.02)
+
+
+def _decision(clear: bool) -> GraspDecision:
+    return GraspDecision(pixel=np.array([50, 50]), theta=0.0, code=np.zeros(2), q=0.99,
+                         patch=np.zeros((24, 24), np.float32), clear=clear, position_score=0.0,
+                         position_prob=0.5)
 
 
 class _BlockedGrasp:
     """A grasp agent stub whose every proposal is confident but has no clear grasp."""
 
-    cfg, failed, last_decision = CFG, [], None
+    cfg, last_decision = CFG, None
+    clear = False
 
     def reset(self, seed):
         pass
@@ -125,22 +132,29 @@ class _BlockedGrasp:
     def observe(self, info):
         pass
 
-    def decide(self, hm, explore=False):
-        return {"pixel": np.array([50, 50]), "theta": 0.0, "q": 0.99, "clear": False,
-                "patch": np.zeros((24, 24), np.float32)}
+    def forget_failures(self):
+        pass
+
+    def remember_failure(self, pixel):
+        pass
+
+    def acted_on(self, d, keys=("pixel", "theta", "q")):
+        self.last_decision = d.summary(keys)
+
+    def decide(self, hm, explore=False, also_avoid=(), radius=None):
+        return _decision(self.clear)
 
 
 def test_gate_pushes_when_no_grasp_is_clear_whatever_q():
     from pushgrasp.agents.system import FullSystemPolicy
     from pushgrasp.models.push import PushNets
 
-    system = FullSystemPolicy(_BlockedGrasp(), PushNets().eval(), threshold=0.7)
+    grasp = _BlockedGrasp()
+    system = FullSystemPolicy(grasp, PushNets().eval(), threshold=0.7)
     system.reset(0)
     hm = box_map([(-0.1, 0.1, -0.1, 0.1, 0.03)])
     assert system.act({"heightmap": hm}, {})["primitive"] == 1
-    _BlockedGrasp.decide = lambda self, hm, explore=False: {
-        "pixel": np.array([50, 50]), "theta": 0.0, "q": 0.99, "clear": True,
-        "patch": np.zeros((24, 24), np.float32)}
+    grasp.clear = True
     system.reset(1)
     assert system.act({"heightmap": hm}, {})["primitive"] == 0
 
@@ -201,8 +215,8 @@ def test_exploring_through_the_check_makes_greedy_grasps_clear_and_random_ones_f
     greedy = DualBranchGraspPolicy(nets=GraspNets(), epsilon=0.0, angle_noise=0.0,
                                    explore_clearance=True)
     d = greedy.decide(hm, explore=True)
-    assert d["clear"] is True and clearance.is_clear(hm, d["pixel"], d["theta"], CFG)
+    assert d.clear is True and clearance.is_clear(hm, d.pixel, d.theta, CFG)
     paper = DualBranchGraspPolicy(nets=GraspNets(), epsilon=0.0, angle_noise=0.0)
-    assert paper.decide(hm, explore=True)["clear"] is None  # explores as the paper's agent
+    assert paper.decide(hm, explore=True).clear is None  # explores as the paper's agent
     wild = DualBranchGraspPolicy(nets=GraspNets(), epsilon=1.0, explore_clearance=True)
-    assert wild.decide(hm, explore=True)["clear"] is None  # ε-random picks stay unchecked
+    assert wild.decide(hm, explore=True).clear is None  # ε-random picks stay unchecked

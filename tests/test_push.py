@@ -2,6 +2,8 @@ import numpy as np
 import pytest
 import torch
 
+from pushgrasp.agents.grasp import GraspDecision
+from pushgrasp.agents.memory import FailureMemory
 from pushgrasp.agents.system import FullSystemPolicy
 from pushgrasp.env import ClutterEnv
 from pushgrasp.models.push import PushNets
@@ -9,12 +11,18 @@ from pushgrasp.rewards import push_reward
 from pushgrasp.train.push_rl import PushCredit
 
 
+def decision(pixel, theta, q) -> GraspDecision:
+    return GraspDecision(pixel=np.asarray(pixel), theta=theta, code=np.zeros(2), q=q,
+                         patch=np.zeros((24, 24), np.float32), clear=None, position_score=0.0,
+                         position_prob=0.5)
+
+
 class StubGrasp:
     """Stands in for the grasp agent: a fixed pixel, yaw and critic value."""
 
     def __init__(self, q, pixel=(50, 50), theta=0.3):
         self.q, self.pixel, self.theta = q, np.array(pixel), theta
-        self.failed, self.last_decision, self.avoid_radius = [], None, 2
+        self.failed, self.last_decision, self.avoid_radius = FailureMemory(), None, 2
 
     def reset(self, seed):
         pass
@@ -22,9 +30,17 @@ class StubGrasp:
     def observe(self, info):
         pass
 
-    def decide(self, hm, explore=False):
-        return {"pixel": self.pixel, "theta": self.theta, "q": self.q,
-                "patch": np.zeros((24, 24), np.float32)}
+    def forget_failures(self):
+        self.failed.forget()
+
+    def remember_failure(self, pixel):
+        self.failed.remember(pixel)
+
+    def acted_on(self, d, keys=("pixel", "theta", "q")):
+        self.last_decision = d.summary(keys)
+
+    def decide(self, hm, explore=False, also_avoid=(), radius=None):
+        return decision(self.pixel, self.theta, self.q)
 
 
 def fixed_direction_nets(phi: float) -> PushNets:
@@ -54,20 +70,20 @@ def test_gate_pushes_exactly_when_q_below_tau(q, tau, pushes):
 
 class RankedStubGrasp(StubGrasp):
     """A grasp agent with ranked proposals (pixel, q): decide answers the best one outside
-    avoid_radius of every pixel in `failed`, as the position branch's mask does."""
+    avoid_radius (or radius) of every pixel in `failed` and `also_avoid`, as the position
+    branch's mask does."""
 
     def __init__(self, proposals):
         super().__init__(proposals[0][1], proposals[0][0])
         self.proposals = [(np.array(p), q) for p, q in proposals]
 
-    def decide(self, hm, explore=False):
-        r = self.avoid_radius
+    def decide(self, hm, explore=False, also_avoid=(), radius=None):
+        r = self.avoid_radius if radius is None else radius
         for pixel, q in self.proposals:
-            if all(np.abs(pixel - np.array(f)).max() > r for f in self.failed):
-                return {"pixel": pixel, "theta": self.theta, "q": q,
-                        "patch": np.zeros((24, 24), np.float32)}
+            if all(np.abs(pixel - np.array(f)).max() > r for f in [*self.failed, *also_avoid]):
+                return decision(pixel, self.theta, q)
         pixel, q = self.proposals[0]
-        return {"pixel": pixel, "theta": self.theta, "q": q, "patch": np.zeros((24, 24), np.float32)}
+        return decision(pixel, self.theta, q)
 
 
 def test_gate_grasps_the_next_proposal_that_passes_before_it_pushes():
@@ -79,7 +95,7 @@ def test_gate_grasps_the_next_proposal_that_passes_before_it_pushes():
     # (51, 52) lies within ALTERNATIVE_RADIUS of the first proposal: the next block is offered
     assert action["primitive"] == 0 and list(action["pixel"]) == [20, 20]
     assert system.decisions[-1]["alternative"] == 2 and system.decisions[-1]["q"] == 0.8
-    assert system.grasp.failed == []  # the search leaves the failed-grasp memory as it was
+    assert list(system.grasp.failed) == []  # the search leaves the failed-grasp memory as it was
     paper = FullSystemPolicy(RankedStubGrasp(ranked), fixed_direction_nets(1.0), threshold=0.7,
                              alternatives=0)
     paper.reset(0)

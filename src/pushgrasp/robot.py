@@ -118,8 +118,8 @@ more than 3 points of grasp success on the noisy camera, so the camera path ship
 with it (README, "On your own robot")."""
 
 
-def load_policy(name: str = CAMERA_POLICY, threshold: float | None = DEFAULT_THRESHOLD, weights=None,
-                workspace=DEFAULT_WORKSPACE, **kwargs) -> RobotPolicy:
+def load_policy(name: str = CAMERA_POLICY, threshold: float | None = DEFAULT_THRESHOLD,
+                weights=None, workspace=DEFAULT_WORKSPACE, **kwargs) -> RobotPolicy:
     """A shipped (or given-weights) policy ready for `decide` / `report` on robot heightmaps;
     threshold goes to the policies that take one (the full systems)."""
     from pushgrasp.agents import make_policy

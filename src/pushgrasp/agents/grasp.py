@@ -24,12 +24,15 @@ critic learns the value of the grasps the agent will actually make at evaluation
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 
 from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
+from pushgrasp.agents.memory import FailureMemory, avoid_all
 from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angle, wrap_half_turn
 from pushgrasp.models.grasp import GraspNets, normalize_heights
@@ -40,6 +43,34 @@ whole clearance maps are computed only when none of them has a robust clear yaw.
 MIN_ROBUSTNESS = 0.5
 """A replacement grasp must stay clear for at least half of the grasps within a pixel and a yaw
 step of it (clearance.robustness), so that execution error does not defeat it."""
+
+
+@dataclass(frozen=True)
+class GraspDecision:
+    """One decision of the grasp agent: where and how to grasp, and how the agent rates it."""
+
+    pixel: np.ndarray
+    """(row, col) int64 heightmap pixel of the grasp centre."""
+    theta: float
+    """Finger-closing yaw (world, radians, in [−π/2, π/2))."""
+    code: np.ndarray
+    """The angle code [sin2θ, cos2θ] the critic scored."""
+    q: float
+    """The critic's min(Q1, Q2) of the grasp."""
+    patch: np.ndarray
+    """The PATCH_SIZE² heightmap patch (metres) centred on pixel."""
+    clear: bool | None
+    """Whether the fingers land clear of neighbours (None: the check was not run)."""
+    position_score: float
+    """The position branch's score at pixel."""
+    position_prob: float
+    """sigmoid(position_score)."""
+    alternative: int = 0
+    """Index of the proposal in the full system's best-response search (0: the first)."""
+
+    def summary(self, keys=("pixel", "theta", "q", "position_score")) -> dict:
+        """The decision as the dict kept in ``last_decision`` (and the episode's records)."""
+        return {k: getattr(self, k) for k in keys}
 
 
 def check_heightmap(hm, size: int) -> np.ndarray:
@@ -74,34 +105,54 @@ class DualBranchGraspPolicy:
         if name:
             self.name = name
         self.rng = np.random.default_rng(0)
-        self.failed: list[tuple[int, int]] = []
+        self.failed = FailureMemory()
+        """Pixels of failed grasps since the scene last changed (avoided when avoid_failed)."""
         self.last_decision: dict | None = None
+        """Summary of the decision last acted on (GraspDecision.summary)."""
+        self.last_full_decision: GraspDecision | None = None
+        """The whole decision last acted on (the grasp trainer reads its patch and code)."""
 
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng([int(seed), 11])
-        self.failed = []
+        self.failed.forget()
         self.last_decision = None
+        self.last_full_decision = None
+
+    # ------------------------------------------------------------------ failure memory
+    def forget_failures(self) -> None:
+        """The scene changed: failed pixels may be grasped again."""
+        self.failed.forget()
+
+    def remember_failure(self, pixel) -> None:
+        """A grasp (or a push the full system made from it) at pixel failed."""
+        self.failed.remember(pixel)
+
+    def acted_on(self, decision: GraspDecision, keys=("pixel", "theta", "q")) -> None:
+        """Record decision as the one taken (another policy, the full system, acted on it), so
+        that observe() remembers its pixel if the grasp fails."""
+        self.last_decision = decision.summary(keys)
 
     # ------------------------------------------------------------------ decision
-    def candidate_mask(self, hm: np.ndarray) -> np.ndarray:
+    def candidate_mask(self, hm: np.ndarray, also_avoid=(), radius: int | None = None
+                       ) -> np.ndarray:
+        """Pixels the position branch may choose: block pixels (all on an empty map), without
+        the neighbourhoods (avoid_radius, or radius) of failed pixels and of also_avoid."""
         mask = np.ones(hm.shape, dtype=bool)
         if self.mask_table and (hm > OCCUPIED_HEIGHT).any():
             mask = hm > OCCUPIED_HEIGHT
-        if self.avoid_failed and self.failed:
-            m2 = mask.copy()
-            r = self.avoid_radius
-            for pr, pc in self.failed:
-                m2[max(pr - r, 0): pr + r + 1, max(pc - r, 0): pc + r + 1] = False
-            if m2.any():
-                mask = m2
+        if self.avoid_failed:
+            r = self.avoid_radius if radius is None else radius
+            mask = avoid_all(mask, [*self.failed, *also_avoid], r)
         return mask
 
     @torch.inference_mode()
-    def decide(self, hm: np.ndarray, explore: bool = False) -> dict:
-        """Pixel, θ, angle code, Q and the patch for heightmap hm (metres)."""
+    def decide(self, hm: np.ndarray, explore: bool = False, also_avoid=(),
+               radius: int | None = None) -> GraspDecision:
+        """The grasp for heightmap hm (metres). also_avoid and radius steer the full system's
+        best-response search (candidate_mask) without touching the failure memory."""
         hm = check_heightmap(hm, self.cfg.heightmap_size)
         scores = self.nets.position(normalize_heights(hm)[None, None])[0].numpy()
-        mask = self.candidate_mask(hm)
+        mask = self.candidate_mask(hm, also_avoid, radius)
         random_pick = explore and self.rng.uniform() < self.epsilon
         if random_pick:
             idx = np.flatnonzero(mask.ravel())
@@ -131,8 +182,9 @@ class DualBranchGraspPolicy:
                 pt = normalize_heights(patch)[None, None]
         q = float(self.nets.critic.q(pt, torch.as_tensor(code, dtype=torch.float32)[None])[0])
         score = float(scores[pixel[0], pixel[1]])
-        return {"pixel": pixel, "theta": theta, "code": code, "q": q, "patch": patch, "clear": clear,
-                "position_score": score, "position_prob": float(1 / (1 + np.exp(-score)))}
+        return GraspDecision(pixel=pixel, theta=theta, code=code, q=q, patch=patch, clear=clear,
+                             position_score=score,
+                             position_prob=float(1 / (1 + np.exp(-score))))
 
     def _clear_grasp(self, hm, scores, mask, pixel, theta, code):
         """(pixel, θ, code, clear): the proposal if its fingers are clear, else the best clear
@@ -176,18 +228,18 @@ class DualBranchGraspPolicy:
         if self.last_decision is None or info.get("primitive") != 0:
             return
         if info.get("grasp_success"):
-            self.failed = []
+            self.forget_failures()
         else:
-            self.failed.append(tuple(int(x) for x in self.last_decision["pixel"]))
+            self.remember_failure(self.last_decision["pixel"])
 
     def act(self, obs: dict, info: dict, explore: bool = False) -> dict:
         if not isinstance(obs, dict) or "heightmap" not in obs:
             raise ValueError("observation must be a dict with a 'heightmap' array")
         self.observe(info or {})
         d = self.decide(obs["heightmap"], explore=explore)
-        self.last_decision = {k: d[k] for k in ("pixel", "theta", "q", "position_score")}
-        self._full = d
-        return make_action(0, d["pixel"], d["theta"])
+        self.last_decision = d.summary()
+        self.last_full_decision = d
+        return make_action(0, d.pixel, d.theta)
 
 
 def build(weights, name: str = "grasp", **kw) -> DualBranchGraspPolicy:

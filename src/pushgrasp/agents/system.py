@@ -36,9 +36,12 @@ the smallest multiple of 15°, to one that does not.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from pushgrasp.agents.base import make_action
+from pushgrasp.agents.grasp import GraspDecision
 from pushgrasp.config import CHANGE_HEIGHT, DEFAULT_THRESHOLD, ConfigError, SimConfig
 
 CHANGED_PIXELS = 10
@@ -134,30 +137,20 @@ class FullSystemPolicy:
         self._pushes_in_row = 0
         self._before_push = None
 
-    def _best_response(self, hm, first: dict) -> dict:
+    def _best_response(self, hm, first: GraspDecision) -> GraspDecision:
         """The follower's best response: the first of up to ``alternatives`` further proposals
-        (each the position branch's best pixel outside ALTERNATIVE_RADIUS of those already
-        offered, with its own θ, clearance and Q) whose grasp passes the gate; else `first`.
-        A grasp agent without ``avoid_radius`` (no masked search to steer) offers `first` only."""
-        radius = getattr(self.grasp, "avoid_radius", None)
-        if radius is None:
-            return first
-        saved = list(self.grasp.failed)
-        offered = [tuple(int(x) for x in first["pixel"])]
-        self.grasp.avoid_radius = ALTERNATIVE_RADIUS
-        try:
-            for _ in range(self.alternatives):
-                self.grasp.failed = saved + offered
-                d = self.grasp.decide(hm)
-                pixel = tuple(int(x) for x in d["pixel"])
-                if pixel in offered:  # the mask ran out: nothing new to offer
-                    break
-                if d["q"] >= self.threshold and d.get("clear") is not False:
-                    d["alternative"] = len(offered)
-                    return d
-                offered.append(pixel)
-        finally:
-            self.grasp.failed, self.grasp.avoid_radius = saved, radius
+        (each the position branch's best pixel outside ALTERNATIVE_RADIUS of its failures and
+        of those already offered, with its own θ, clearance and Q) whose grasp passes the gate;
+        else `first`. The grasp agent's failure memory is left as it was."""
+        offered = [tuple(int(x) for x in first.pixel)]
+        for _ in range(self.alternatives):
+            d = self.grasp.decide(hm, also_avoid=offered, radius=ALTERNATIVE_RADIUS)
+            pixel = tuple(int(x) for x in d.pixel)
+            if pixel in offered:  # the mask ran out: nothing new to offer
+                break
+            if d.q >= self.threshold and d.clear is not False:
+                return dataclasses.replace(d, alternative=len(offered))
+            offered.append(pixel)
         return first
 
     def act(self, obs: dict, info: dict, explore: bool = False) -> dict:
@@ -169,31 +162,30 @@ class FullSystemPolicy:
         if info.get("primitive") == 1 and self._before_push is not None:
             moved = np.abs(np.asarray(hm) - self._before_push) > CHANGE_HEIGHT
             if moved.sum() >= CHANGED_PIXELS:
-                self.grasp.failed = []
+                self.grasp.forget_failures()
             else:
-                self.grasp.failed.append(tuple(int(x) for x in self.last_decision["pixel"]))
+                self.grasp.remember_failure(self.last_decision["pixel"])
         d = self.grasp.decide(hm, explore=explore)
-        if self.alternatives and not explore and (d["q"] < self.threshold
-                                                  or d.get("clear") is False):
+        if self.alternatives and not explore and (d.q < self.threshold or d.clear is False):
             d = self._best_response(hm, d)
-        self.grasp.last_decision = {k: d[k] for k in ("pixel", "theta", "q")}
-        decision = {"pixel": d["pixel"], "theta": d["theta"], "q": d["q"],
-                    "tau": self.threshold, "patch": d["patch"],
-                    "alternative": d.get("alternative", 0)}
+        self.grasp.acted_on(d)
+        decision = {"pixel": d.pixel, "theta": d.theta, "q": d.q,
+                    "tau": self.threshold, "patch": d.patch,
+                    "alternative": d.alternative}
         forced = self._pushes_in_row >= self.max_consecutive_pushes
-        blocked = d.get("clear") is False
-        decision["clear"] = d.get("clear")
-        if (d["q"] >= self.threshold and not blocked) or forced:
+        blocked = d.clear is False
+        decision["clear"] = d.clear
+        if (d.q >= self.threshold and not blocked) or forced:
             self._pushes_in_row = 0
             decision.update(choice="grasp", phi=None, forced=forced)
-            action = make_action(0, d["pixel"], d["theta"])
+            action = make_action(0, d.pixel, d.theta)
         else:
-            phi, _ = self.push.direction(d["patch"])
+            phi, _ = self.push.direction(d.patch)
             if explore and self.push_noise > 0:
                 phi = float(np.angle(np.exp(1j * (phi + self.rng.normal(0, self.push_noise)))))
             phi_actor = phi
-            phi = keep_on_table(d["pixel"], phi, self.cfg)
-            start = push_start(np.asarray(hm), d["pixel"], phi)
+            phi = keep_on_table(d.pixel, phi, self.cfg)
+            start = push_start(np.asarray(hm), d.pixel, phi)
             decision.update(choice="push", phi=phi, phi_actor=phi_actor, push_from=start)
             action = make_action(1, start, phi)
             self._pushes_in_row += 1

@@ -230,16 +230,16 @@ class GraspTrainer:
             self.policy.epsilon = cfg.epsilon_start + frac * (cfg.epsilon_end - cfg.epsilon_start)
             hm, blocks = obs["heightmap"], info["blocks"]
             action = self.policy.act(obs, info, explore=True)
-            d = self.policy._full
+            d = self.policy.last_full_decision
             if pending is not None:
-                self.buffer.set(pending, next_patch=d["patch"], done=0.0)
+                self.buffer.set(pending, next_patch=d.patch, done=0.0)
             obs, _, term, trunc, info = self.env.step(action)
             ok = bool(info["grasp_success"])
-            r_pos = position_reward(ok, hm, d["pixel"], blocks["xy"], self.sim)
-            r_ang = angle_reward(ok, hm, d["pixel"], d["theta"], self.sim)
-            pending = self.buffer.add(heightmap=hm, pixel=d["pixel"], r_pos=r_pos,
-                                      patch=d["patch"], code=d["code"], r_ang=r_ang,
-                                      next_patch=np.zeros_like(d["patch"]), done=1.0)
+            r_pos = position_reward(ok, hm, d.pixel, blocks["xy"], self.sim)
+            r_ang = angle_reward(ok, hm, d.pixel, d.theta, self.sim)
+            pending = self.buffer.add(heightmap=hm, pixel=d.pixel, r_pos=r_pos,
+                                      patch=d.patch, code=d.code, r_ang=r_ang,
+                                      next_patch=np.zeros_like(d.patch), done=1.0)
             done = term or trunc
             if done:
                 pending = None
@@ -254,7 +254,7 @@ class GraspTrainer:
             w.add_scalar("charts/grasp_success_100", float(np.mean(recent)), self.step)
             w.add_scalar("charts/r_pos", r_pos, self.step)
             w.add_scalar("charts/r_ang", r_ang, self.step)
-            w.add_scalar("charts/q", d["q"], self.step)
+            w.add_scalar("charts/q", d.q, self.step)
             if len(self.buffer) >= cfg.warmup:
                 for _ in range(cfg.updates_per_grasp):
                     losses = self.update()

@@ -45,11 +45,14 @@ Candidate pixels (a documented deviation, shared with our grasp agent)
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 from torch.nn import functional as F
 
 from pushgrasp.agents.base import make_action
+from pushgrasp.agents.memory import FailureMemory, avoid_each
 from pushgrasp.config import CHANGE_HEIGHT, OCCUPIED_HEIGHT
 from pushgrasp.models.vpg import (  # noqa: F401  (re-exported: the policy's public names)
     GRASP,
@@ -94,15 +97,6 @@ def push_angle(k: int, num_rotations: int = NUM_ROTATIONS) -> float:
     return float((a + np.pi) % (2 * np.pi) - np.pi)
 
 
-def _avoid(mask: np.ndarray, points, r: int) -> np.ndarray:
-    for pr, pc in points:
-        m2 = mask.copy()
-        m2[max(pr - r, 0): pr + r + 1, max(pc - r, 0): pc + r + 1] = False
-        if m2.any():
-            mask = m2
-    return mask
-
-
 def candidate_masks(hm: np.ndarray, failed=(), avoid_radius: int = 2,
                     failed_pushes=()) -> dict[int, np.ndarray]:
     """Where grasps (on blocks) and pushes (near blocks) may be placed; all pixels on an empty
@@ -112,11 +106,11 @@ def candidate_masks(hm: np.ndarray, failed=(), avoid_radius: int = 2,
     if not occ.any():
         full = np.ones(hm.shape, dtype=bool)
         return {GRASP: full, PUSH: full}
-    grasp = _avoid(occ, failed, avoid_radius)
+    grasp = avoid_each(occ, failed, avoid_radius)
     t = torch.as_tensor(occ, dtype=torch.float32)[None, None]
     k = 2 * PUSH_REACH_PX + 1
     near = F.max_pool2d(t, k, stride=1, padding=PUSH_REACH_PX)[0, 0].numpy() > 0
-    return {GRASP: grasp, PUSH: _avoid(near, failed_pushes, avoid_radius)}
+    return {GRASP: grasp, PUSH: avoid_each(near, failed_pushes, avoid_radius)}
 
 
 def best_action(q: dict[int, np.ndarray], masks: dict[int, np.ndarray],
@@ -141,6 +135,27 @@ def action_of(primitive: int, rotation: int, pixel, num_rotations: int = NUM_ROT
     return make_action(primitive, pixel, angle)
 
 
+@dataclass(frozen=True)
+class VPGDecision:
+    """One greedy VPG decision: the masked argmax over primitive × rotation × pixel."""
+
+    primitive: int
+    """GRASP (0) or PUSH (1)."""
+    rotation: int
+    """Rotation index k (world yaw k·2π/NUM_ROTATIONS)."""
+    pixel: np.ndarray
+    """(row, col) int64 heightmap pixel."""
+    q: float
+    """The Q value of the chosen action."""
+    maps: dict
+    """{primitive: (NUM_ROTATIONS, N, N) Q maps} the choice was made on."""
+
+    def summary(self) -> dict:
+        """The decision as the dict kept in ``last_decision`` (no maps)."""
+        return {"primitive": self.primitive, "rotation": self.rotation, "pixel": self.pixel,
+                "q": self.q}
+
+
 class VPGPolicy:
     """Greedy VPG (or VPG grasp-only, which never pushes) over the shipped Q networks."""
 
@@ -155,8 +170,10 @@ class VPGPolicy:
         self.grasp_only = bool(grasp_only)
         self.name = name
         self.avoid_failed, self.avoid_radius = avoid_failed, avoid_radius
-        self.failed: list[tuple[int, int]] = []
-        self.failed_pushes: list[tuple[int, int]] = []
+        self.failed = FailureMemory()
+        """Pixels of failed grasps since the scene last changed."""
+        self.failed_pushes = FailureMemory()
+        """Start pixels of pushes that changed nothing since the scene last changed."""
         self._last_hm: np.ndarray | None = None
         self.last_decision: dict | None = None
 
@@ -165,7 +182,8 @@ class VPGPolicy:
         return (GRASP,) if self.grasp_only else (PUSH, GRASP)
 
     def reset(self, seed: int) -> None:
-        self.failed, self.failed_pushes = [], []
+        self.failed.forget()
+        self.failed_pushes.forget()
         self._last_hm = None
         self.last_decision = None
 
@@ -174,18 +192,19 @@ class VPGPolicy:
         d = self.last_decision
         if d is None:
             return
-        pixel = tuple(int(x) for x in d["pixel"])
+        pixel = d["pixel"]
         changed = (hm is None or self._last_hm is None
                    or scene_changed(self._last_hm, hm, bool(info.get("grasp_success"))))
         if info.get("primitive") == GRASP and not info.get("grasp_success"):
-            self.failed.append(pixel)
+            self.failed.remember(pixel)
         elif info.get("primitive") == PUSH and not changed:
-            self.failed_pushes.append(pixel)
+            self.failed_pushes.remember(pixel)
         if changed and (info.get("primitive") == PUSH or info.get("grasp_success")):
-            self.failed, self.failed_pushes = [], []
+            self.failed.forget()
+            self.failed_pushes.forget()
 
     @torch.inference_mode()
-    def decide(self, hm: np.ndarray) -> dict:
+    def decide(self, hm: np.ndarray) -> VPGDecision:
         hm = np.asarray(hm, dtype=np.float32)
         if hm.shape != (self.nets.size, self.nets.size) or not np.all(np.isfinite(hm)):
             raise ValueError(f"heightmap must be a finite ({self.nets.size}, {self.nets.size}) "
@@ -194,7 +213,7 @@ class VPGPolicy:
         masks = (candidate_masks(hm, self.failed, self.avoid_radius, self.failed_pushes)
                  if self.avoid_failed else candidate_masks(hm))
         prim, k, pixel, value = best_action(q, masks, self.primitives)
-        return {"primitive": prim, "rotation": k, "pixel": pixel, "q": value, "maps": q}
+        return VPGDecision(primitive=prim, rotation=k, pixel=pixel, q=value, maps=q)
 
     def act(self, obs: dict, info: dict) -> dict:
         if not isinstance(obs, dict) or "heightmap" not in obs:
@@ -206,8 +225,8 @@ class VPGPolicy:
         self.observe(info or {}, hm)
         d = self.decide(hm)
         self._last_hm = hm.copy()
-        self.last_decision = {k: d[k] for k in ("primitive", "rotation", "pixel", "q")}
-        return action_of(d["primitive"], d["rotation"], d["pixel"], self.nets.num_rotations)
+        self.last_decision = d.summary()
+        return action_of(d.primitive, d.rotation, d.pixel, self.nets.num_rotations)
 
 
 def build(name: str = "vpg", weights=None, **kw) -> VPGPolicy:
@@ -224,6 +243,7 @@ def build(name: str = "vpg", weights=None, **kw) -> VPGPolicy:
 __all__ = [
     "NUM_ROTATIONS",
     "VPGNets",
+    "VPGDecision",
     "VPGPolicy",
     "action_of",
     "best_action",

@@ -62,6 +62,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from pushgrasp.agents.memory import FailureMemory
 from pushgrasp.baselines.vpg.policy import (
     CHANGE_HEIGHT,
     CHANGE_PIXELS,
@@ -291,7 +292,7 @@ class VPGTrainer:
             torch.set_num_threads(cfg.threads)
         t0 = time.perf_counter()
         recent, recent_push = self.recent, self.recent_push
-        failed: list[tuple[int, int]] = []
+        failed = FailureMemory()  # the policy's memory of failed grasps, as at test time
         bar = tqdm(total=cfg.steps, initial=self.step, desc=f"train {cfg.variant}", unit="act",
                    disable=not progress)
         obs, info = self._new_episode()
@@ -311,9 +312,9 @@ class VPGTrainer:
             changed = scene_changed(hm, hm2, ok, cfg.change_height, cfg.change_pixels)
             reward = vpg_reward(prim, ok, changed, cfg.push_reward)
             if prim == GRASP and not ok:
-                failed.append((int(pixel[0]), int(pixel[1])))
+                failed.remember(pixel)
             elif changed:
-                failed = []
+                failed.forget()
             q2 = self.q_maps(hm2) if not term else None
             future = 0.0
             if q2 is not None and changed:
@@ -364,7 +365,7 @@ class VPGTrainer:
                 s["episodes_cleared"] += int(info["is_success"])
                 w.add_scalar("charts/episode_cleared", float(info["is_success"]), self.step)
                 w.add_scalar("charts/episode_actions", info["actions"], self.step)
-                failed = []
+                failed.forget()
                 every, last = cfg.checkpoint_every, self.checkpoints.last_step or 0
                 if every and self.step < cfg.steps and self.step // every > last // every:
                     self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)

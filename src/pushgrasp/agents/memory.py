@@ -1,0 +1,55 @@
+"""The memory of failures a greedy policy keeps until the scene changes: pixels where a grasp
+failed (our grasp agent and VPG) or a push changed nothing (VPG), whose neighbourhood the next
+decisions avoid, so that a greedy policy on an unchanged heightmap does not repeat a failure."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class FailureMemory:
+    """Pixels (row, col) of failed actions since the memory was last forgotten."""
+
+    def __init__(self):
+        self.pixels: list[tuple[int, int]] = []
+
+    def remember(self, pixel) -> None:
+        self.pixels.append(tuple(int(x) for x in pixel))
+
+    def forget(self) -> None:
+        self.pixels = []
+
+    def __iter__(self):
+        return iter(self.pixels)
+
+    def __len__(self) -> int:
+        return len(self.pixels)
+
+    def __eq__(self, other) -> bool:
+        return list(self) == list(other)
+
+    def __repr__(self) -> str:
+        return f"FailureMemory({self.pixels})"
+
+
+def avoid_all(mask: np.ndarray, points, r: int) -> np.ndarray:
+    """mask without the (2r + 1)² squares around every point, unless that leaves nothing: then
+    mask as it was (our grasp agent's rule)."""
+    points = list(points)
+    if not points:
+        return mask
+    m2 = mask.copy()
+    for pr, pc in points:
+        m2[max(pr - r, 0): pr + r + 1, max(pc - r, 0): pc + r + 1] = False
+    return m2 if m2.any() else mask
+
+
+def avoid_each(mask: np.ndarray, points, r: int) -> np.ndarray:
+    """mask without the square around each point in turn, skipping a point whose square would
+    leave nothing (VPG's rule: the earlier failures keep being avoided)."""
+    for pr, pc in points:
+        m2 = mask.copy()
+        m2[max(pr - r, 0): pr + r + 1, max(pc - r, 0): pc + r + 1] = False
+        if m2.any():
+            mask = m2
+    return mask
