@@ -8,7 +8,8 @@ Memory is the resident set size (/proc/self/statm) of this process, sampled ever
 ``--sample-every`` episodes; "start" is taken after the first ``--warmup`` episodes (lazy
 allocations of MuJoCo, numpy and the first scene), "growth" = end / start − 1 (limit 5%).
 The machine's load average is kept beside each figure: on a shared machine the throughput
-rows are comparable only when it was similar. The throughput runs use the same test seeds and must give identical records; the check is in
+rows are comparable only when it was similar. The throughput runs use the same test seeds and
+must give identical records; the check is in
 the JSON (``identical_records``). Ray is skipped when it is not installed; with RAY_ADDRESS
 set it runs on that cluster.
 """
@@ -142,7 +143,8 @@ def main() -> int:
 
     write_json(result, args.out)
     print(f"wrote {args.out}")
-    return 0 if s["rss_growth_ok"] and result.get("throughput", {}).get("identical_records", True) else 1
+    identical = result.get("throughput", {}).get("identical_records", True)
+    return 0 if s["rss_growth_ok"] and identical else 1
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 """Check that a change moved no outcome: rerun the first N test episodes of every Table 1 row of
 a suite with the code as it is, and compare their per-episode records with the saved rows.
 
-    scripts/compare_rows.py --suite pile --episodes 20 [--rows results/table-pile/rows] [--workers 2]
+    scripts/compare_rows.py --suite pile --episodes 20 [--rows results/table-pile/rows]
+        [--workers 2]
 
 Compared per episode: grasps, successes, pushes, actions, picked, cleared, lost, end reason
 (timings are left out). Prints one line per row and exits 1 if any episode differs.

@@ -41,7 +41,8 @@ def test_tilted_blocks_and_blocks_wider_than_the_opening_have_no_antipodal_grasp
     cube = np.array([[0.02, 0.02, 0.02]])
     tipped = antipodal.antipodal(_tilt_rot(np.deg2rad(35))[None], cube, yaws, CFG)[0]
     # tipped about its y axis: the ±y faces stay vertical and hold; the ±x faces lean 35°
-    assert tipped[np.abs(np.sin(yaws)) > 0.99].all() and not tipped[np.abs(np.cos(yaws)) > 0.95].any()
+    assert tipped[np.abs(np.sin(yaws)) > 0.99].all()
+    assert not tipped[np.abs(np.cos(yaws)) > 0.95].any()
     both = _tilt_x_rot(np.deg2rad(35)) @ _tilt_rot(np.deg2rad(35))
     assert not antipodal.antipodal(both[None], cube, yaws, CFG).any()
     slightly = _tilt_x_rot(np.deg2rad(12)) @ _tilt_rot(np.deg2rad(12))

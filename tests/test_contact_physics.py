@@ -10,7 +10,8 @@ from pushgrasp.sim.scene import BlockSet, Scene
 
 
 def _contact_frictions(scene: Scene) -> dict:
-    """{kind: set of μ} over the current contacts, kind in finger-block, block-block, block-table."""
+    """{kind: set of μ} over the current contacts, kind in finger-block, block-block,
+    block-table."""
     m, d = scene.model, scene.data
     fingers, blocks = set(scene.finger_geoms), set(int(g) for g in scene._block_geom)
     table = m.geom("table").id

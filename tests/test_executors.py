@@ -101,7 +101,8 @@ def test_make_executor_rejects_bad_choices():
 def test_ray_missing_is_one_line_naming_the_extra():
     code = ("import sys; sys.modules['ray'] = None\n"
             "from pushgrasp.cli import main\n"
-            "sys.exit(main(['evaluate', '--executor', 'ray', '--episodes', '1', '--objects', '1']))")
+            "sys.exit(main(['evaluate', '--executor', 'ray', '--episodes', '1', "
+            "'--objects', '1']))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     lines = r.stderr.strip().splitlines()

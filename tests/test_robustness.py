@@ -94,7 +94,8 @@ CASES = {
     "objects zero": ("evaluate --episodes 1 --objects 0", ["--objects", "positive"]),
     "objects negative via --sim": ("evaluate --episodes 1 --sim num_objects=-3",
                                    ["num_objects", "positive"]),
-    "tau above one": ("evaluate --policy full --episodes 1 --threshold 1.5", ["threshold", "[0, 1]"]),
+    "tau above one": ("evaluate --policy full --episodes 1 --threshold 1.5",
+                      ["threshold", "[0, 1]"]),
     "tau above one in push training": ("train push --grasp-weights {d}/good.safetensors "
                                        "--threshold 1.5 --pushes 1 --quiet "
                                        "--out {d}/push-out.safetensors --run-dir {d}/push-run",

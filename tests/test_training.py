@@ -214,7 +214,8 @@ def test_tiny_physics_run_of_collect_and_grasp_rl(tmp_path):
     assert m["grasps"] == 3 and len(tr.buffer) == 3
     assert (tmp_path / "run" / "checkpoint-000000003" / "MANIFEST.json").is_file()
     # resume continues from the saved counters
-    tr2 = GraspTrainer(GraspRLConfig(**{**cfg.__dict__, "grasps": 4}), GraspNets(), tmp_path / "run")
+    tr2 = GraspTrainer(GraspRLConfig(**{**cfg.__dict__, "grasps": 4}), GraspNets(),
+                       tmp_path / "run")
     tr2.load_checkpoint()
     assert tr2.step == 3 and len(tr2.buffer) == 3 and tr2.resumes == 1
     for k, v in tr.nets.state_dict().items():

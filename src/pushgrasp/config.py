@@ -205,6 +205,14 @@ class SimConfig:
         its range, and the fields must agree with each other: the gripper fits in the
         workspace and waits outside it, some block fits between the fingers, drops stay within
         the workspace and below escape_distance."""
+        self._check_sizes()
+        self._check_drop()
+        self._check_family_and_physics()
+        self._check_family_sizes()
+        return self
+
+    def _check_sizes(self) -> None:
+        """The gripper, the counts, and the block and workspace sizes, which must agree."""
         self.gripper.validate()
         _integer("sim.num_objects", self.num_objects, 1, MAX_OBJECTS,
                  f"a positive integer, at most {MAX_OBJECTS}")
@@ -235,6 +243,9 @@ class SimConfig:
         if not self.block_max_side <= self.workspace_size / 2:
             raise ConfigError(f"sim.block_max_side must be at most half of sim.workspace_size "
                               f"({self.workspace_size / 2:g} m), got {self.block_max_side}")
+
+    def _check_drop(self) -> None:
+        """Time step, drop, settling and escape."""
         _finite("sim.timestep", self.timestep, 0, MAX_TIMESTEP, lo_open=True)
         _finite("sim.drop_height", self.drop_height, 0, 1.0)
         _finite("sim.drop_radius", self.drop_radius, 0, self.workspace_size / 2)
@@ -247,6 +258,9 @@ class SimConfig:
         _integer("sim.max_redrops", self.max_redrops, 0, 100)
         reach = max(self.workspace_size / math.sqrt(2), self.drop_height + 2 * self.block_max_side)
         _finite("sim.escape_distance", self.escape_distance, reach, None, lo_open=True)
+
+    def _check_family_and_physics(self) -> None:
+        """The scene family, its mixture weights and the physics ranges."""
         if self.scene_family not in SCENE_FAMILIES:
             raise ConfigError(f"sim.scene_family must be one of {', '.join(SCENE_FAMILIES)}, "
                               f"got {self.scene_family!r}")
@@ -268,6 +282,10 @@ class SimConfig:
                     or not lo < r[0] <= r[1] <= hi):
                 raise ConfigError(f"sim.{name} must be 2 finite numbers (low, high) with "
                                   f"{lo:g} < low <= high <= {hi:g}, got {r!r}")
+
+    def _check_family_sizes(self) -> None:
+        """The sizes the packed and dense families and the push use."""
+        g = self.gripper
         _finite("sim.packed_max_gap", self.packed_max_gap, 0, None)
         if not 0 <= self.packed_max_gap < g.finger_thickness:
             raise ConfigError(f"sim.packed_max_gap must lie in [0, finger_thickness), got "
@@ -286,7 +304,6 @@ class SimConfig:
         if not g.push_length <= self.workspace_size:
             raise ConfigError(f"sim.gripper.push_length must be at most sim.workspace_size "
                               f"({self.workspace_size:g} m), got {g.push_length}")
-        return self
 
 
 MAX_OBJECTS = 100

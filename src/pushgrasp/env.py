@@ -161,8 +161,9 @@ class ClutterEnv(gym.Env):
         """What the agent sees the table through (sim_cfg.camera; pushgrasp.views)."""
         self.camera = self.view.camera
         """The exact top-down camera: the colour view and the blocks' top view."""
-        self.max_actions = (math.ceil(self.episode_cfg.actions_per_object * self.sim_cfg.num_objects)
-                            + self.episode_cfg.max_consecutive_failures)
+        ep = self.episode_cfg
+        self.max_actions = (math.ceil(ep.actions_per_object * self.sim_cfg.num_objects)
+                            + ep.max_consecutive_failures)
         self._heightmap = np.zeros((n, n), dtype=np.float32)
         self._counts: dict = {}
         self._done = True
@@ -302,16 +303,20 @@ class ClutterEnv(gym.Env):
     def _validate(self, action):
         """Return (primitive, integer pixel, angle) or raise ValueError naming the bad field."""
         if not isinstance(action, dict):
-            raise ValueError(f"action must be a dict with primitive, pixel, angle; got {type(action).__name__}")
+            raise ValueError(f"action must be a dict with primitive, pixel, angle; got "
+                             f"{type(action).__name__}")
         for key in ("primitive", "pixel", "angle"):
             if key not in action:
                 raise ValueError(f"action is missing field {key!r}")
         primitive = _primitive(action["primitive"])
         pixel = np.asarray(action["pixel"], dtype=np.float64).reshape(-1)
         n = self.sim_cfg.heightmap_size
-        if pixel.shape != (2,) or not np.all(np.isfinite(pixel)) or np.any(pixel < 0) or np.any(pixel > n - 1):
-            raise ValueError(f"action field 'pixel' must be 2 finite values in [0, {n - 1}], got {action['pixel']!r}")
+        if (pixel.shape != (2,) or not np.all(np.isfinite(pixel)) or np.any(pixel < 0)
+                or np.any(pixel > n - 1)):
+            raise ValueError(f"action field 'pixel' must be 2 finite values in [0, {n - 1}], "
+                             f"got {action['pixel']!r}")
         angle = np.asarray(action["angle"], dtype=np.float64).reshape(-1)
         if angle.shape != (1,) or not np.isfinite(angle[0]):
-            raise ValueError(f"action field 'angle' must be one finite value (radians), got {action['angle']!r}")
+            raise ValueError(f"action field 'angle' must be one finite value (radians), "
+                             f"got {action['angle']!r}")
         return primitive, np.rint(pixel).astype(np.int64), float(angle[0])

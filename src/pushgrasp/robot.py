@@ -38,7 +38,8 @@ class Decision:
     """The frozen angle critic's Q of the proposed grasp (None for policies without a critic)."""
     threshold: float | None
     grasp: dict | None = None
-    """{"x", "y", "z", "yaw", "opening"}: fingertip target (m), closing-axis yaw (rad), opening (m)."""
+    """{"x", "y", "z", "yaw", "opening"}: fingertip target (m), closing-axis yaw (rad), opening
+    (m)."""
     push: dict | None = None
     """{"start": [x, y, z], "end": [x, y, z]} of the closed fingertips (m)."""
     extra: dict = field(default_factory=dict)
@@ -60,7 +61,8 @@ class RobotPolicy:
     def __init__(self, policy, workspace=DEFAULT_WORKSPACE, sim: SimConfig | None = None):
         xmin, xmax, ymin, ymax = (float(w) for w in workspace)
         if not (xmax > xmin and ymax > ymin):
-            raise ConfigError(f"workspace must satisfy xmin < xmax and ymin < ymax, got {workspace}")
+            raise ConfigError(f"workspace must satisfy xmin < xmax and ymin < ymax, "
+                              f"got {workspace}")
         self.policy = policy
         self.workspace = (xmin, xmax, ymin, ymax)
         self.cfg = sim or SimConfig()

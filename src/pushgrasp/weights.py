@@ -113,7 +113,8 @@ def save_weights(model: nn.Module, path, card: dict | None = None,
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tensors = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
-    meta = {"architecture": type(model).__name__, **{k: str(v) for k, v in (metadata or {}).items()}}
+    meta = {"architecture": type(model).__name__,
+            **{k: str(v) for k, v in (metadata or {}).items()}}
     tmp = path.with_name(path.name + ".tmp")
     save_file(tensors, str(tmp), metadata=meta)
     umask = os.umask(0)

@@ -6,10 +6,12 @@ Stable-Baselines3 algorithm or a CleanRL script, which want one ``Box`` action a
 observation. These wrappers translate, and change nothing else (rewards, ``info`` and episode
 ends are the env's):
 
-| wrapper | space it exposes | maps to the env's |
-|---|---|---|
-| :class:`BoxAction` | ``Box(-1, 1, (4,), float32)``: ``[primitive, row, col, angle]`` | ``primitive`` = 1 (push) if ``a[0] > 0`` else 0 (grasp); ``pixel`` = ``(a[1:3] + 1) / 2 · (H − 1)`` (the env rounds it); ``angle`` = ``a[3] · π`` (grasp: closing-axis yaw; push: direction of travel) |
-| :class:`HeightmapImage` | ``Box(0, 1 / height_scale, (1, H, W), float32)`` | ``obs["heightmap"] / height_scale``, channel first |
+* :class:`BoxAction` — space it exposes: ``Box(-1, 1, (4,), float32)``: ``[primitive, row, col,
+  angle]``; maps to the env's: ``primitive`` = 1 (push) if ``a[0] > 0`` else 0 (grasp); ``pixel`` =
+  ``(a[1:3] + 1) / 2 · (H − 1)`` (the env rounds it); ``angle`` = ``a[3] · π`` (grasp: closing-axis
+  yaw; push: direction of travel)
+* :class:`HeightmapImage` — space it exposes: ``Box(0, 1 / height_scale, (1, H, W), float32)``; maps
+  to the env's: ``obs["heightmap"] / height_scale``, channel first
 
 Values outside [-1, 1] are clipped (as SB3 does before stepping); a non-finite component is a
 ValueError naming it. :func:`box_from_action` is the inverse map, for turning a scripted

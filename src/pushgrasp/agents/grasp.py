@@ -98,7 +98,8 @@ class DualBranchGraspPolicy:
         self.nets.eval()
         self.cfg = sim or SimConfig()
         self.epsilon, self.angle_noise = float(epsilon), float(angle_noise)
-        self.avoid_failed, self.avoid_radius, self.mask_table = avoid_failed, avoid_radius, mask_table
+        self.avoid_failed, self.avoid_radius = avoid_failed, avoid_radius
+        self.mask_table = mask_table
         self.centre = centre
         self.clearance = clearance
         self.explore_clearance = explore_clearance

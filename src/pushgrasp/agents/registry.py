@@ -1,4 +1,5 @@
-"""Every policy declared once: its name, how to build it, the weights it needs, the options it takes.
+"""Every policy declared once: its name, how to build it, the weights it needs, the options it
+takes.
 
 The CLI, the executors (which weights files to ship to a worker), the table (which card to
 record metrics in) and the model cards all read these specs; nothing else lists policies.
@@ -108,7 +109,8 @@ _SPECS = [
                "pushgrasp.agents.random_policy:RandomPolicy", options=("push_probability",)),
     PolicySpec("oracle", "the paper's oracle: block centres, across the narrow side (ground truth)",
                "pushgrasp.agents.oracle:OraclePolicy"),
-    PolicySpec("oracle-free", "free-side oracle: the tallest block's most robust clear antipodal grasp",
+    PolicySpec("oracle-free",
+               "free-side oracle: the tallest block's most robust clear antipodal grasp",
                "pushgrasp.agents.oracle:FreeSideOraclePolicy", uses_sim=True),
     PolicySpec("pretrained", "the grasp agent after pretraining on the oracle's grasps",
                "pushgrasp.agents.grasp:build", weights={"weights": ("pretrained",)},
@@ -136,7 +138,8 @@ _SPECS = [
                "pushgrasp.baselines.vpg.policy:build", weights={"weights": ("vpg",)},
                options=VPG_OPTIONS, fixed={"name": "vpg"}, grid=True),
     PolicySpec("vpg-grasp-only", "VPG baseline without pushes",
-               "pushgrasp.baselines.vpg.policy:build", weights={"weights": ("vpg-grasp-only",)}, options=VPG_OPTIONS,
+               "pushgrasp.baselines.vpg.policy:build", weights={"weights": ("vpg-grasp-only",)},
+               options=VPG_OPTIONS,
                fixed={"name": "vpg-grasp-only"}, grid=True),
 ]
 _BUILTIN: dict[str, PolicySpec] = {s.name: s for s in _SPECS}

@@ -109,7 +109,8 @@ def push_start(heightmap: np.ndarray, pixel, phi: float) -> np.ndarray:
 class FullSystemPolicy:
     name = "full"
 
-    def __init__(self, grasp_policy, push_nets, threshold: float = DEFAULT_THRESHOLD, push_noise: float = 0.0,
+    def __init__(self, grasp_policy, push_nets, threshold: float = DEFAULT_THRESHOLD,
+                 push_noise: float = 0.0,
                  max_consecutive_pushes: int = 3,
                  alternatives: int = GATE_ALTERNATIVES):
         if not 0.0 <= float(threshold) <= 1.0:

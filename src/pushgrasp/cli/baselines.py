@@ -1,7 +1,8 @@
 """Commands of the baselines and the results table:
 
     pushgrasp train-vpg --variant vpg|vpg-grasp-only [--steps 2500] [--out ...] [--resume] [--ship]
-    pushgrasp table [--episodes 100] [--suite pile|dense|packed|tight|challenging|PATH] [--workers 2] [--out results/table]
+    pushgrasp table [--episodes 100] [--suite pile|dense|packed|tight|challenging|PATH]
+                    [--workers 2] [--out results/table]
     pushgrasp latency [--decisions 30]    decision time per action, VPG vs the full system
 
 Output paths, seeds and budgets are checked before any work (pushgrasp.cli.preflight); other
@@ -81,6 +82,12 @@ def cmd_latency(args) -> int:
 
 
 def add_commands(subparsers) -> None:
+    _add_train_vpg(subparsers)
+    _add_table(subparsers)
+    _add_latency(subparsers)
+
+
+def _add_train_vpg(subparsers) -> None:
     from pushgrasp.baselines.vpg.train import VARIANTS, VPGTrainConfig
 
     d = VPGTrainConfig()
@@ -93,7 +100,7 @@ def add_commands(subparsers) -> None:
     s.add_argument("--objects", type=int, default=d.num_objects, help="blocks per training scene")
     s.add_argument("--seed-start", type=int, default=d.seed_start,
                    help="scene seed of the first training episode (a training seed, below the "
-                        "test seeds)")
+                        "validation seeds)")
     family_option(s, d.scene_family)
     s.add_argument("--optimizer", choices=["adam", "sgd"], default=d.optimizer,
                    help="adam (default) or sgd (VPG's, momentum 0.9; use with --lr 1e-4)")
@@ -117,11 +124,14 @@ def add_commands(subparsers) -> None:
     set_option(s, d)
     s.set_defaults(func=cmd_train_vpg)
 
+
+def _add_table(subparsers) -> None:
     s = subparsers.add_parser("table", help="Table 1: every policy on the same test scenes, "
                                             "beside the published figures")
     s.add_argument("--episodes", type=int, default=100, help="episodes per row")
     s.add_argument("--suite", default="pile", metavar="pile|dense|packed|challenging|PATH",
-                   help="scene family (pile, dense, packed, tight; random = pile), challenging, or a "
+                   help="scene family (pile, dense, packed, tight; random = pile), challenging, "
+                        "or a "
                         "folder of scene JSON files cycled in sorted order (default %(default)s)")
     s.add_argument("--workers", type=int, help="worker processes (default: all cores)")
     s.add_argument("--objects", type=int, help="blocks per random scene (default 25)")
@@ -135,6 +145,8 @@ def add_commands(subparsers) -> None:
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_table)
 
+
+def _add_latency(subparsers) -> None:
     s = subparsers.add_parser("latency", help="decision time per action on one CPU thread: "
                                               "VPG vs the full system, in one run")
     s.add_argument("--decisions", type=int, default=30)

@@ -100,7 +100,8 @@ def add_commands(sub) -> None:
                    help='{"camera_to_world": 4×4}, OpenCV camera axes (x right, y down, z '
                         'forward) into the workspace frame (origin at the workspace centre on '
                         'the table, z up, metres)')
-    p.add_argument("--workspace", default=",".join(f"{v:g}" for v in WORKSPACE_BOUNDS), metavar="XMIN,XMAX,YMIN,YMAX",
+    p.add_argument("--workspace", default=",".join(f"{v:g}" for v in WORKSPACE_BOUNDS),
+                   metavar="XMIN,XMAX,YMIN,YMAX",
                    help="workspace rectangle in the world frame, metres (default %(default)s)")
     from pushgrasp.robot import CAMERA_POLICY
 

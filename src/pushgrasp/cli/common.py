@@ -91,7 +91,8 @@ def _env_kwargs(args) -> dict:
     kwargs = _parse_sim(getattr(args, "sim", None))
     camera = getattr(args, "camera", None)
     if camera is not None:
-        kwargs["sim"] = dataclasses.replace(kwargs.get("sim", SimConfig()), camera=camera).validate()
+        sim = kwargs.get("sim", SimConfig())
+        kwargs["sim"] = dataclasses.replace(sim, camera=camera).validate()
     if objects is not None:
         kwargs["num_objects"] = objects
         dataclasses.replace(kwargs.get("sim", SimConfig()), num_objects=objects).validate()
@@ -208,7 +209,8 @@ def policy_options(p, default_text: str) -> None:
                    help=f"policy to run: {', '.join(policy_names())} ({default_text})")
     p.add_argument("--weights", metavar="FILE.safetensors", help=WEIGHTS_HELP)
     p.add_argument("--threshold", type=float,
-                   help=f"push threshold τ in [0, 1] of the full system (default {DEFAULT_THRESHOLD:g})")
+                   help=f"push threshold τ in [0, 1] of the full system "
+                        f"(default {DEFAULT_THRESHOLD:g})")
     p.add_argument("--grasp-weights", help="full: the grasp agent's weights (default: the "
                                             "shipped grasp_for_push.safetensors)")
     p.add_argument("--clearance", action=argparse.BooleanOptionalAction, default=None,

@@ -57,7 +57,8 @@ def cmd_demo(args) -> int:
         q = f" Q={decision['q']:.2f}" if "q" in decision else ""
         if decision.get("tau") is not None:
             q += f" {'<' if decision['q'] < decision['tau'] else '≥'} τ={decision['tau']:.2f}"
-        print(f"step {step[0]:3d}  {kind} pixel=({r:2d},{c:2d}) angle={float(action['angle'][0]):+.2f}"
+        angle = float(action['angle'][0])
+        print(f"step {step[0]:3d}  {kind} pixel=({r:2d},{c:2d}) angle={angle:+.2f}"
               f"{q}  → {result}   blocks left {len(info['blocks']['ids'])}")
         frames.append(viz.frame(before[0], before[1], action, env.sim_cfg,
                                 f"step {step[0]}: {kind.strip()} → {result}"))
@@ -158,7 +159,8 @@ def cmd_sweep(args) -> int:
     for r in rows:
         lines.append(f"| {r['threshold']:.2f} | {100 * r['completion']:.1f}% | "
                      f"{100 * r['grasp_success']:.1f} ± {100 * r['grasp_success_ci95']:.1f}% | "
-                     f"{100 * r['action_efficiency']:.1f} ± {100 * r['action_efficiency_ci95']:.1f}% | "
+                     f"{100 * r['action_efficiency']:.1f} ± "
+                     f"{100 * r['action_efficiency_ci95']:.1f}% | "
                      f"{r['mean_pushes']:.2f} |")
     table = "\n".join(lines)
     print(table)
@@ -228,6 +230,14 @@ def cmd_curves(args) -> int:
 
 
 def add_commands(sub) -> None:
+    _add_demo(sub)
+    _add_evaluate(sub)
+    _add_sweep(sub)
+    _add_explain(sub)
+    _add_curves(sub)
+
+
+def _add_demo(sub) -> None:
     p = sub.add_parser("demo", help="run the trained system on a fresh scene; write GIF + PNG",
                        description="Run a policy on one scene, print every decision, and write "
                                    "OUT/episode.gif, OUT/summary.png and OUT/episode.json "
@@ -240,6 +250,8 @@ def add_commands(sub) -> None:
     scene_source_options(p, one_scene=True)
     p.set_defaults(func=cmd_demo)
 
+
+def _add_evaluate(sub) -> None:
     p = sub.add_parser("evaluate", help="run N test episodes and print the metrics",
                        description="Run a policy on test episodes (seeds SEED, SEED+1, ...) and "
                                    "print completion, grasp success and action efficiency. "
@@ -262,6 +274,8 @@ def add_commands(sub) -> None:
     scene_source_options(p)
     p.set_defaults(func=cmd_evaluate)
 
+
+def _add_sweep(sub) -> None:
     p = sub.add_parser("sweep", help="evaluate the full system over several thresholds τ")
     p.add_argument("--thresholds", default="0.5,0.6,0.7,0.8,0.9",
                    help="comma-separated push thresholds τ in [0, 1]")
@@ -278,6 +292,8 @@ def add_commands(sub) -> None:
     scene_source_options(p)
     p.set_defaults(func=cmd_sweep)
 
+
+def _add_explain(sub) -> None:
     p = sub.add_parser("explain", help="picture of chosen decisions of one episode (Fig. 4)")
     policy_options(p, "default: full if its weights are shipped, else grasp, else oracle")
     p.add_argument("--seed", type=int, default=TEST_SEED_START, help="scene seed, ≥ 0")
@@ -287,13 +303,16 @@ def add_commands(sub) -> None:
     scene_source_options(p, one_scene=True)
     p.set_defaults(func=cmd_explain)
 
+
+def _add_curves(sub) -> None:
     p = sub.add_parser("curves", help="learning curves (Fig. 3) from evaluations and runs")
     p.add_argument("--eval", action="append", help="NAME=FILE.json of an evaluation (repeatable)")
     p.add_argument("--run", default="results/training/grasp_rl_v3b.json",
                    help="grasp RL run directory (TensorBoard), or its scalar export (the shipped "
                         "agent's is the default)")
     p.add_argument("--push-run", help="push RL run directory, or its history.json, for Fig. 3c "
-                                      "(the shipped agent's: results/training/push_rl_v4_history.json)")
+                                      "(the shipped agent's: "
+                                      "results/training/push_rl_v4_history.json)")
     p.add_argument("--push-out", default="docs/fig3c_push_training.png",
                    help="picture file of Fig. 3c (with --push-run)")
     p.add_argument("--out", default="docs/fig3ab_grasp_training.png",

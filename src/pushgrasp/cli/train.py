@@ -1,7 +1,8 @@
 """Commands of the training stages:
 
     pushgrasp collect  [--episodes 150] [--workers 2] [--out data/oracle.npz]
-    pushgrasp pretrain [--data data/oracle.npz] [--epochs 8] [--out runs/pretrain/pretrained.safetensors]
+    pushgrasp pretrain [--data data/oracle.npz] [--epochs 8]
+                       [--out runs/pretrain/pretrained.safetensors]
     pushgrasp train grasp [--init PRETRAINED] [--grasps 2500] [--out ...] [--resume]
     pushgrasp train push [--grasp-weights GRASP] [--pushes 400] [--out ...] [--resume]
     pushgrasp pipeline [--pushes 400]  collect → pretrain → train grasp (→ push) from scratch, timed
@@ -111,7 +112,8 @@ def cmd_pipeline(args) -> int:
 def _common_train_options(s, seed, threads, out, run_dir, unit, every, objects) -> None:
     s.add_argument("--seed", type=int, default=seed,
                    help="seed of the networks and the exploration noise, ≥ 0")
-    s.add_argument("--threads", type=int, default=threads, help="torch threads (0: as many as torch picks)")
+    s.add_argument("--threads", type=int, default=threads,
+                   help="torch threads (0: as many as torch picks)")
     s.add_argument("--out", default=out, metavar="FILE.safetensors",
                    help="weights file to write, with its model card beside it (.json); checked "
                         "before training starts")
@@ -132,9 +134,19 @@ def add_commands(subparsers) -> None:
     from pushgrasp.train.collect import CollectConfig
     from pushgrasp.train.grasp_rl import GraspRLConfig
     from pushgrasp.train.pretrain import PretrainConfig
+    from pushgrasp.train.push_rl import PushRLConfig
 
     c, p, g = CollectConfig(), PretrainConfig(), GraspRLConfig()
+    _add_collect(subparsers, c)
+    _add_pretrain(subparsers, p)
+    t = subparsers.add_parser("train", help="a reinforcement learning stage: grasp or push")
+    stages = t.add_subparsers(dest="stage", required=True, metavar="{grasp,push}")
+    _add_train_grasp(stages, t.formatter_class, g)
+    _add_train_push(stages, t.formatter_class, PushRLConfig())
+    _add_pipeline(subparsers, c, p, g)
 
+
+def _add_collect(subparsers, c) -> None:
     s = subparsers.add_parser("collect", help="run the oracle in training scenes; keep its "
                                               "successful grasps as a dataset")
     s.add_argument("--episodes", type=int, default=c.episodes,
@@ -142,7 +154,7 @@ def add_commands(subparsers) -> None:
     s.add_argument("--workers", type=int, default=c.workers, help="worker processes")
     s.add_argument("--seed-start", type=int, default=c.seed_start,
                    help="scene seed of the first episode (episode i uses SEED_START + i; all "
-                        "must be training seeds, below the test seeds)")
+                        "must be training seeds, below the validation seeds)")
     family_option(s, c.scene_family)
     s.add_argument("--oracle", choices=["oracle-free", "oracle"], default=c.oracle,
                    help="labelling oracle: free sides (ours) or the paper's (default %(default)s)")
@@ -155,6 +167,8 @@ def add_commands(subparsers) -> None:
     set_option(s, c)
     s.set_defaults(func=cmd_collect)
 
+
+def _add_pretrain(subparsers, p) -> None:
     s = subparsers.add_parser("pretrain", help="supervised pretraining of the grasp networks "
                                                "on the oracle dataset")
     s.add_argument("--data", default=DEFAULT_DATA, metavar="FILE.npz",
@@ -164,7 +178,8 @@ def add_commands(subparsers) -> None:
     s.add_argument("--lr", type=float, default=p.lr, help="Adam learning rate")
     s.add_argument("--seed", type=int, default=p.seed,
                    help="seed of the networks and the batch order, ≥ 0")
-    s.add_argument("--threads", type=int, default=p.threads, help="torch threads (0: as many as torch picks)")
+    s.add_argument("--threads", type=int, default=p.threads,
+                   help="torch threads (0: as many as torch picks)")
     s.add_argument("--out", default="runs/pretrain/pretrained.safetensors",
                    metavar="FILE.safetensors",
                    help="weights file to write, with its model card beside it (.json); checked "
@@ -178,13 +193,10 @@ def add_commands(subparsers) -> None:
     set_option(s, p)
     s.set_defaults(func=cmd_pretrain)
 
-    from pushgrasp.train.push_rl import PushRLConfig
 
-    u = PushRLConfig()
-    t = subparsers.add_parser("train", help="a reinforcement learning stage: grasp or push")
-    stages = t.add_subparsers(dest="stage", required=True, metavar="{grasp,push}")
+def _add_train_grasp(stages, formatter_class, g) -> None:
     s = stages.add_parser("grasp", help="TD3 refinement of the grasp agent (GraspRLConfig)",
-                          formatter_class=t.formatter_class)
+                          formatter_class=formatter_class)
     s.add_argument("--init", default=None, help="GraspNets weights to start from "
                                                 "(default: the shipped pretrained weights)")
     s.add_argument("--data", default=DEFAULT_DATA, help="oracle dataset for the BC term")
@@ -201,9 +213,11 @@ def add_commands(subparsers) -> None:
     set_option(s, g)
     s.set_defaults(func=cmd_train)
 
+
+def _add_train_push(stages, formatter_class, u) -> None:
     s = stages.add_parser("push", help="TD3 training of the push agent against the frozen "
                                        "grasp agent (PushRLConfig)",
-                          formatter_class=t.formatter_class)
+                          formatter_class=formatter_class)
     s.add_argument("--grasp-weights", default=None, help="the frozen grasp agent "
                                                          "(default: the shipped grasp weights)")
     s.add_argument("--pushes", type=int, default=None,
@@ -221,6 +235,8 @@ def add_commands(subparsers) -> None:
     set_option(s, u)
     s.set_defaults(func=cmd_train_push)
 
+
+def _add_pipeline(subparsers, c, p, g) -> None:
     s = subparsers.add_parser("pipeline", help="collect → pretrain → train grasp from scratch, "
                                                "timed; writes weights and model cards")
     s.add_argument("--out-dir", default="runs/pipeline", metavar="FOLDER",

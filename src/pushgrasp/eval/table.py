@@ -2,19 +2,20 @@
 
 Rows (label → policy name and arguments):
 
-| row | policy |
-|---|---|
-| Random | ``random`` |
-| Oracle | ``oracle`` (simulator ground truth; an upper reference, not a learner) |
-| Free-side oracle | ``oracle-free`` (ground truth of which block is where + finger clearance; labels our pretraining) |
-| VPG grasp-only | ``vpg-grasp-only`` (baseline, trained here) |
-| VPG | ``vpg`` (baseline, trained here) |
-| Paper pretraining (grasp agent) | ``grasp-paper``: the paper-faithful grasp agent (centre oracle, loose piles, no clearance check) |
-| Pretrained only | ``pretrained`` |
-| Grasp agent only | ``grasp`` |
-| Full System τ=0.7 | ``full``, threshold 0.7 |
-| Full System τ=0.8 | ``full``, threshold 0.8 |
-| Full System τ=0.7, paper's gate | ``full``, threshold 0.7, alternatives 0 (the gate judges the first proposal only) |
+* Random — policy: ``random``
+* Oracle — policy: ``oracle`` (simulator ground truth; an upper reference, not a learner)
+* Free-side oracle — policy: ``oracle-free`` (ground truth of which block is where + finger
+  clearance; labels our pretraining)
+* VPG grasp-only — policy: ``vpg-grasp-only`` (baseline, trained here)
+* VPG — policy: ``vpg`` (baseline, trained here)
+* Paper pretraining (grasp agent) — policy: ``grasp-paper``: the paper-faithful grasp agent (centre
+  oracle, loose piles, no clearance check)
+* Pretrained only — policy: ``pretrained``
+* Grasp agent only — policy: ``grasp``
+* Full System τ=0.7 — policy: ``full``, threshold 0.7
+* Full System τ=0.8 — policy: ``full``, threshold 0.8
+* Full System τ=0.7, paper's gate — policy: ``full``, threshold 0.7, alternatives 0 (the gate judges
+  the first proposal only)
 
 Metrics are those of :mod:`pushgrasp.evaluate` (completion, here with a binomial 95% CI
 1.96·√(p(1−p)/n); grasp success S/G and action
@@ -96,7 +97,8 @@ ROWS: tuple[Row, ...] = (
     Row("full-0.8", "Full System τ=0.8", "full", {"threshold": 0.8},
         published=Published(PAPER, 1.0, 0.862, 0.739)),
     Row("full-0.7-first", "Full System τ=0.7, paper's gate (first proposal only)", "full",
-        {"threshold": DEFAULT_THRESHOLD, "alternatives": 0}, published=Published(PAPER, 1.0, 0.815, 0.764)),
+        {"threshold": DEFAULT_THRESHOLD, "alternatives": 0},
+        published=Published(PAPER, 1.0, 0.815, 0.764)),
 )
 
 
@@ -250,7 +252,8 @@ def to_markdown(results: list[dict], suite: str, episodes: int, objects,
         f"emptied before 10 failures in a row (blocks knocked off count as removed, as in the "
         f"paper). *Published* figures come from other simulators and object sets.",
         "",
-        "| Method | Completion % [Wilson 95%] | Completion, paper def. % | Grasp success % | Action efficiency % | VPG-style GS / AE % "
+        "| Method | Completion % [Wilson 95%] | Completion, paper def. % | Grasp success % "
+        "| Action efficiency % | VPG-style GS / AE % "
         "| Actions / ep | Pushes / ep | Lost / ep | Decision ms | Published (labelled) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -327,7 +330,8 @@ CSV_FIELDS = ("key", "label", "policy", "available", "reason", "episodes", "comp
               "completion_ci95", "completion_paper",
               "grasp_success", "grasp_success_ci95", "action_efficiency",
               "action_efficiency_ci95", "vpg_grasp_success", "vpg_action_efficiency",
-              "mean_actions", "mean_pushes", "mean_lost", "lost_by_grasp", "lost_by_push", "decision_ms", "sim_errors", "failed_episodes",
+              "mean_actions", "mean_pushes", "mean_lost", "lost_by_grasp", "lost_by_push",
+              "decision_ms", "sim_errors", "failed_episodes",
               "published_source", "published_completion", "published_grasp_success",
               "published_action_efficiency")
 
@@ -350,7 +354,8 @@ def plot_table(results: list[dict], path, title: str = "") -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    metrics = (("completion", "completion_ci95", "completion"), ("grasp_success", "grasp_success_ci95", "grasp success"),
+    metrics = (("completion", "completion_ci95", "completion"),
+               ("grasp_success", "grasp_success_ci95", "grasp success"),
                ("action_efficiency", "action_efficiency_ci95", "action efficiency"))
     fig, ax = plt.subplots(figsize=(max(8, 1.3 * len(results)), 4.2))
     x = np.arange(len(results))

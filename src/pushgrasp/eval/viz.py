@@ -133,7 +133,7 @@ def decision_picture(heightmap: np.ndarray, decision, cfg: SimConfig, path: str)
     """The heightmap with a robot Decision drawn on it (pushgrasp act --picture)."""
     fig, ax = plt.subplots(figsize=(4.2, 4.4), dpi=110)
     ax.imshow(heightmap, cmap="viridis")
-    angle = decision.extra.get("theta") if decision.primitive == "grasp" else decision.extra.get("phi")
+    angle = decision.extra.get("theta" if decision.primitive == "grasp" else "phi")
     if angle is None:  # policies without those details: recover the angle from the pose
         angle = (decision.grasp["yaw"] if decision.grasp else
                  float(np.arctan2(decision.push["end"][1] - decision.push["start"][1],

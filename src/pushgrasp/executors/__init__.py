@@ -4,11 +4,13 @@ One interface for episode-level work. An :class:`EpisodeTask` says what every wo
 once (an env and a policy, by registry name and keyword arguments); an executor then runs one
 episode per seed on its workers and returns one :class:`Outcome` per seed, in seed order:
 
-| executor | ``--executor`` | workers | a worker that dies |
-|---|---|---|---|
-| :class:`InProcessExecutor` | ``inprocess`` | this process | takes the caller with it |
-| :class:`ProcessExecutor` | ``processes`` (default) | ``spawn``-ed local processes | its episode is retried on a fresh process |
-| :class:`RayExecutor` | ``ray`` | Ray tasks (``RAY_ADDRESS`` / ``--ray-address``, else a local Ray instance) | Ray retries its episode (``max_retries``) |
+* :class:`InProcessExecutor` — ``--executor``: ``inprocess``; workers: this process; a worker that
+  dies: takes the caller with it
+* :class:`ProcessExecutor` — ``--executor``: ``processes`` (default); workers: ``spawn``-ed local
+  processes; a worker that dies: its episode is retried on a fresh process
+* :class:`RayExecutor` — ``--executor``: ``ray``; workers: Ray tasks (``RAY_ADDRESS`` /
+  ``--ray-address``, else a local Ray instance); a worker that dies: Ray retries its episode
+  (``max_retries``)
 
 Decisions:
 

@@ -40,7 +40,8 @@ class InProcessExecutor(_Executor):
             out = []
             for s in seeds:
                 status, _, payload = worker.run_safe(int(s))
-                o = Outcome(int(s), record=payload) if status == "ok" else Outcome(int(s), error=payload)
+                o = (Outcome(int(s), record=payload) if status == "ok"
+                     else Outcome(int(s), error=payload))
                 out.append(o)
                 if on_done:
                     on_done(o)
@@ -85,6 +86,39 @@ class _Proc:
         self.timed_out = False
 
 
+class _Run:
+    """The state of one ProcessExecutor.run: the seeds still queued, attempts per seed, the
+    outcomes so far and the worker processes."""
+
+    def __init__(self, ctx, task: EpisodeTask, seeds: list[int], on_done):
+        self.ctx, self.task, self.seeds, self.on_done = ctx, task, seeds, on_done
+        self.n = 0
+        self.queue = deque(seeds)
+        self.attempts: dict[int, int] = {}
+        self.results: dict[int, Outcome] = {}
+        self.procs: list[_Proc] = []
+        self.startup_deaths = 0
+
+    def finish(self, o: Outcome) -> None:
+        self.results[o.seed] = o
+        if self.on_done:
+            self.on_done(o)
+
+
+def _stop(procs: list[_Proc]) -> None:
+    """Ask every worker to stop; terminate the ones that do not."""
+    for p in procs:
+        try:
+            p.conn.send(None)
+        except (OSError, ValueError):
+            pass
+    for p in procs:
+        p.proc.join(2)
+        if p.proc.is_alive():
+            p.proc.terminate()
+            p.proc.join(2)
+
+
 class ProcessExecutor(_Executor):
     """Local worker processes (``spawn``), each building env + policy once.
 
@@ -112,89 +146,82 @@ class ProcessExecutor(_Executor):
         seeds = [int(s) for s in seeds]
         if not seeds:
             return []
-        ctx = mp.get_context("spawn")
-        n = min(self.workers, len(seeds))
-        queue = deque(seeds)
-        attempts: dict[int, int] = {}
-        results: dict[int, Outcome] = {}
-        procs: list[_Proc] = []
-        startup_deaths = 0
-
-        def finish(o: Outcome) -> None:
-            results[o.seed] = o
-            if on_done:
-                on_done(o)
-
+        run = _Run(mp.get_context("spawn"), task, seeds, on_done)
+        run.n = min(self.workers, len(seeds))
         try:
-            procs = [_Proc(ctx, task) for _ in range(n)]
-            while len(results) < len(seeds):
-                for p in procs:
-                    if p.ready and p.seed is None and queue:
-                        p.seed = queue.popleft()
-                        p.started = time.monotonic()
-                        attempts[p.seed] = attempts.get(p.seed, 0) + 1
-                        try:
-                            p.conn.send(p.seed)
-                        except OSError:  # it just died: its sentinel says so below, and the
-                            pass         # seed is retried like any other in-flight episode
+            run.procs = [_Proc(run.ctx, task) for _ in range(run.n)]
+            while len(run.results) < len(seeds):
+                self._dispatch(run)
+                procs = run.procs
                 waitables = [p.conn for p in procs] + [p.proc.sentinel for p in procs]
                 ready = set(wait(waitables, timeout=self._wait_s(procs)))
                 self._kill_overdue(procs)
                 for p in list(procs):
                     if p.conn not in ready and p.proc.sentinel not in ready:
                         continue
-                    dead = False
-                    while True:
-                        try:
-                            if not p.conn.poll():
-                                break
-                            kind, seed, payload = p.conn.recv()
-                        except (EOFError, OSError):
-                            dead = True
-                            break
-                        if kind == "ready":
-                            p.ready = True
-                        elif kind == "init_error":
-                            raise ExecutorError(f"worker start-up failed: {payload}")
-                        else:
-                            p.seed = None
-                            finish(Outcome(seed, record=payload, attempts=attempts[seed])
-                                   if kind == "ok" else
-                                   Outcome(seed, error=payload, attempts=attempts[seed]))
+                    dead = self._receive(p, run)
                     if dead or not p.proc.is_alive():
-                        p.proc.join(5)
-                        code = p.proc.exitcode
-                        procs.remove(p)
-                        p.conn.close()
-                        s = p.seed
-                        if s is not None and p.timed_out:
-                            finish(_attempts_exhausted(s, attempts[s], f"episode timed out "
-                                                       f"after {self.episode_timeout:g} s"))
-                        elif s is None:
-                            startup_deaths += 1
-                            if startup_deaths > 2 * n + len(seeds):
-                                raise ExecutorError(f"worker processes keep dying at start-up "
-                                                    f"(last exit code {code})")
-                        elif attempts[s] <= self.retries:
-                            queue.appendleft(s)
-                        else:
-                            finish(_attempts_exhausted(s, attempts[s], f"worker process died "
-                                                       f"(exit code {code})"))
-                        pending = len(queue) + sum(q.seed is not None for q in procs)
-                        if pending > len(procs):
-                            procs.append(_Proc(ctx, task))
+                        self._replace_dead(p, run)
         finally:
-            for p in procs:
+            _stop(run.procs)
+        return [run.results[s] for s in seeds]
+
+    @staticmethod
+    def _dispatch(run: _Run) -> None:
+        """Send the next queued seed to every ready, idle worker."""
+        for p in run.procs:
+            if p.ready and p.seed is None and run.queue:
+                p.seed = run.queue.popleft()
+                p.started = time.monotonic()
+                run.attempts[p.seed] = run.attempts.get(p.seed, 0) + 1
                 try:
-                    p.conn.send(None)
-                except (OSError, ValueError):
-                    pass
-            for p in procs:
-                p.proc.join(2)
-                if p.proc.is_alive():
-                    p.proc.terminate()
-                    p.proc.join(2)
-        return [results[s] for s in seeds]
+                    p.conn.send(p.seed)
+                except OSError:  # it just died: its sentinel says so below, and the
+                    pass         # seed is retried like any other in-flight episode
+
+    @staticmethod
+    def _receive(p: _Proc, run: _Run) -> bool:
+        """Read every message worker p has sent; True if its pipe is closed (it died)."""
+        while True:
+            try:
+                if not p.conn.poll():
+                    return False
+                kind, seed, payload = p.conn.recv()
+            except (EOFError, OSError):
+                return True
+            if kind == "ready":
+                p.ready = True
+            elif kind == "init_error":
+                raise ExecutorError(f"worker start-up failed: {payload}")
+            else:
+                p.seed = None
+                run.finish(Outcome(seed, record=payload, attempts=run.attempts[seed])
+                           if kind == "ok" else
+                           Outcome(seed, error=payload, attempts=run.attempts[seed]))
+
+    def _replace_dead(self, p: _Proc, run: _Run) -> None:
+        """Worker p died: report or requeue its episode, and start another worker if needed."""
+        p.proc.join(5)
+        code = p.proc.exitcode
+        run.procs.remove(p)
+        p.conn.close()
+        s = p.seed
+        if s is not None and p.timed_out:
+            run.finish(_attempts_exhausted(s, run.attempts[s], f"episode timed out "
+                                           f"after {self.episode_timeout:g} s"))
+        elif s is None:
+            run.startup_deaths += 1
+            if run.startup_deaths > 2 * run.n + len(run.seeds):
+                raise ExecutorError(f"worker processes keep dying at start-up "
+                                    f"(last exit code {code})")
+        elif run.attempts[s] <= self.retries:
+            run.queue.appendleft(s)
+        else:
+            run.finish(_attempts_exhausted(s, run.attempts[s], f"worker process died "
+                                           f"(exit code {code})"))
+        pending = len(run.queue) + sum(q.seed is not None for q in run.procs)
+        if pending > len(run.procs):
+            run.procs.append(_Proc(run.ctx, run.task))
 
     def _wait_s(self, procs: list[_Proc]) -> float | None:
         """Seconds until the earliest in-flight episode is overdue (None: wait for events)."""

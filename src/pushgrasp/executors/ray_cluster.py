@@ -71,7 +71,8 @@ class RayExecutor(_Executor):
         try:
             import ray
         except ImportError:
-            raise ConfigError(f"--executor ray needs Ray, an optional extra: {RAY_EXTRA_HINT}") from None
+            raise ConfigError(f"--executor ray needs Ray, an optional extra: "
+                              f"{RAY_EXTRA_HINT}") from None
         if workers is not None and workers <= 0:
             raise ConfigError(f"workers must be positive, got {workers}")
         if episode_timeout is not None and episode_timeout <= 0:

@@ -4,7 +4,8 @@
   (B, 100, 100). A small encoder (a full-resolution conv, stride-2 convs to 50×50 and 25×25, two
   context convs at 25×25, upsampled and joined with the 50×50 features) feeds the paper's "two
   lightweight convolutional layers on the feature map"; the second of those emits 4 channels
-  that a pixel shuffle turns back into full resolution, so every pixel has its own score. Pretraining reads the scores as softmax logits over pixels; RL reads
+  that a pixel shuffle turns back into full resolution, so every pixel has its own score.
+  Pretraining reads the scores as softmax logits over pixels; RL reads
   ``sigmoid(score)`` as the probability that a grasp there succeeds (both at once, see
   train/pretrain.py), and the greedy pixel is the argmax either way.
 * :class:`AngleActor` — CNN on the 24×24 patch centred on the chosen pixel → unit vector

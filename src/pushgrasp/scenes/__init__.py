@@ -7,7 +7,7 @@ Each ``<name>.json`` in this folder holds one arrangement::
       "description": "one line: what makes it hard",
       "blocks": [                                # one entry per block
         {"half_size": [hx, hy, hz],              # metres, half the block's sides
-         "pose": [x, y, z, qw, qx, qy, qz],      # centre (metres, table top z = 0) + unit quaternion
+         "pose": [x, y, z, qw, qx, qy, qz],      # centre (m, table top z = 0) + unit quaternion
          "rgb": [r, g, b]},                      # optional, each in [0, 1]
         ...
       ]

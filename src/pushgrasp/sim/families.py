@@ -1,12 +1,22 @@
 """Scene families: how one episode's blocks are made, chosen by ``SimConfig.scene_family``.
 
-| family | blocks | how they reach the table |
-|---|---|---|
-| ``pile`` | ``num_objects`` (25) boxes, sides 2–5 cm | dropped one by one within ``drop_radius`` (6 cm) of the centre; they spread over the 0.5 m table (today's scenes, unchanged) |
-| ``dense`` | ``num_objects`` boxes, sides 2–8 cm, at most one side > 5 cm (so every resting face has a side that fits the 6.5 cm opening) | dropped at random points of a ``dense_square`` (25 cm) square, as VPG's test piles |
-| ``packed`` | 10–``num_objects`` (≤ 25) boxes in packed clusters — rows, grids and slabs (some longer than the opening) laid edge to edge with gaps of 0–``packed_max_gap`` (5 mm, narrower than a finger), each cluster at a random yaw — plus 0–3 loose blocks | placed exactly on the table, then settled |
-| ``tight`` | 2–4 flush clusters in which no block has a clear antipodal grasp (`tight_layout`): grids of cubes whose diagonal is wider than the opening, rows of "books" longer than the opening laid face to face, and a grid pressed against a row of books; gaps 0–``TIGHT_MAX_GAP`` (2 mm), random yaws, plus 0–2 loose blocks | placed exactly on the table, then settled |
-| ``mixture`` | one of the four above per episode, drawn with ``mixture_weights`` (pile, dense, packed, tight) | as that family |
+* ``pile`` — blocks: ``num_objects`` (25) boxes, sides 2–5 cm; how they reach the table: dropped one
+  by one within ``drop_radius`` (6 cm) of the centre; they spread over the 0.5 m table (today's
+  scenes, unchanged)
+* ``dense`` — blocks: ``num_objects`` boxes, sides 2–8 cm, at most one side > 5 cm (so every resting
+  face has a side that fits the 6.5 cm opening); how they reach the table: dropped at random points
+  of a ``dense_square`` (25 cm) square, as VPG's test piles
+* ``packed`` — blocks: 10–``num_objects`` (≤ 25) boxes in packed clusters — rows, grids and slabs
+  (some longer than the opening) laid edge to edge with gaps of 0–``packed_max_gap`` (5 mm, narrower
+  than a finger), each cluster at a random yaw — plus 0–3 loose blocks; how they reach the table:
+  placed exactly on the table, then settled
+* ``tight`` — blocks: 2–4 flush clusters in which no block has a clear antipodal grasp
+  (`tight_layout`): grids of cubes whose diagonal is wider than the opening, rows of "books" longer
+  than the opening laid face to face, and a grid pressed against a row of books; gaps
+  0–``TIGHT_MAX_GAP`` (2 mm), random yaws, plus 0–2 loose blocks; how they reach the table: placed
+  exactly on the table, then settled
+* ``mixture`` — blocks: one of the four above per episode, drawn with ``mixture_weights`` (pile,
+  dense, packed, tight); how they reach the table: as that family
 
 Every family is deterministic per seed: all randomness comes from the generator `reset` is given.
 """

@@ -56,8 +56,6 @@ def build_mjcf(cfg: SimConfig, blocks: BlockSet, physics: ContactPhysics | None 
     the table share physics.block_friction, so block–block and block–table contacts have it."""
     g = cfg.gripper
     ph = physics or ContactPhysics.from_config(cfg)
-    t, w, length = g.finger_thickness, g.finger_width, g.finger_length
-    palm_half_x = g.max_opening / 2 + t
     block_xml = "\n".join(
         f'<body name="block{i}" pos="{3 + i * 0.2} 3 0.05"><freejoint name="block{i}"/>'
         f'<geom name="block{i}" class="block" size="{h[0]:.5f} {h[1]:.5f} {h[2]:.5f}" '
@@ -79,7 +77,18 @@ def build_mjcf(cfg: SimConfig, blocks: BlockSet, physics: ContactPhysics | None 
   <worldbody>
     <geom name="table" type="plane" size="5 5 0.1" rgba="0.55 0.55 0.58 1"
       friction="{ph.block_friction} 0.005 0.0001"/>
-    <body name="gripper" pos="0 0 0" gravcomp="1">
+{_gripper_xml(g)}    {block_xml}
+  </worldbody>
+  <contact><exclude body1="finger_l" body2="finger_r"/></contact>
+{_actuator_xml(g, ph)}</mujoco>
+"""
+
+
+def _gripper_xml(g) -> str:
+    """The floating gripper's body: slide x/y/z and yaw joints, the palm, two sliding fingers."""
+    t, w, length = g.finger_thickness, g.finger_width, g.finger_length
+    palm_half_x = g.max_opening / 2 + t
+    return f"""    <body name="gripper" pos="0 0 0" gravcomp="1">
       <joint name="gx" type="slide" axis="1 0 0" damping="50"/>
       <joint name="gy" type="slide" axis="0 1 0" damping="50"/>
       <joint name="gz" type="slide" axis="0 0 1" damping="50"/>
@@ -99,20 +108,22 @@ def build_mjcf(cfg: SimConfig, blocks: BlockSet, physics: ContactPhysics | None 
           pos="{t / 2} 0 {length / 2}"/>
       </body>
     </body>
-    {block_xml}
-  </worldbody>
-  <contact><exclude body1="finger_l" body2="finger_r"/></contact>
-  <actuator>
+"""
+
+
+def _actuator_xml(g, ph: ContactPhysics) -> str:
+    """Position servos of the gripper's joints and fingers (finger force: the episode's)."""
+    fl = f'forcerange="-{ph.finger_force} {ph.finger_force}"'
+    return f"""  <actuator>
     <position name="gx" joint="gx" kp="3000" ctrlrange="-5 5" forcerange="-60 60"/>
     <position name="gy" joint="gy" kp="3000" ctrlrange="-5 5" forcerange="-60 60"/>
     <position name="gz" joint="gz" kp="3000" ctrlrange="-1 5" forcerange="-40 40"/>
     <position name="gyaw" joint="gyaw" kp="300" ctrlrange="-20 20"/>
-    <position name="finger_l" joint="finger_l" kp="{g.finger_kp}" forcerange="-{ph.finger_force} {ph.finger_force}"
+    <position name="finger_l" joint="finger_l" kp="{g.finger_kp}" {fl}
       ctrlrange="-0.01 {g.finger_travel}"/>
-    <position name="finger_r" joint="finger_r" kp="{g.finger_kp}" forcerange="-{ph.finger_force} {ph.finger_force}"
+    <position name="finger_r" joint="finger_r" kp="{g.finger_kp}" {fl}
       ctrlrange="-0.01 {g.finger_travel}"/>
   </actuator>
-</mujoco>
 """
 
 
@@ -131,7 +142,8 @@ class Scene:
         self.blocks: BlockSet | None = None
         self.active = np.zeros(0, dtype=bool)
         self.family = "pile"
-        """Family of the current scene (sim.families), or "given" for blocks placed by the caller."""
+        """Family of the current scene (sim.families), or "given" for blocks placed by the
+        caller."""
         self.layout = None
         """The packed or tight layout (clusters, gaps) of the current scene, if one."""
         self.physics = ContactPhysics.from_config(self.cfg)
@@ -160,7 +172,8 @@ class Scene:
         if self.family == "dense":
             k = self.cfg.num_objects
             half = dense_half_sizes(self.cfg, rng)
-            blocks, square = BlockSet(half, BlockSet.sample(self.cfg, rng).rgb[:k]), self.cfg.dense_square
+            blocks = BlockSet(half, BlockSet.sample(self.cfg, rng).rgb[:k])
+            square = self.cfg.dense_square
         elif self.family in ("packed", "tight"):
             layout = (packed_layout if self.family == "packed" else tight_layout)(self.cfg, rng)
             rgb = BlockSet.sample(replace(self.cfg, num_objects=len(layout.half_sizes)), rng).rgb

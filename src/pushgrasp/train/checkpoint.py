@@ -379,28 +379,42 @@ class CheckpointDir:
         """Load the newest complete checkpoint's weights into modules and return it (state,
         replay arrays). Removes what interrupted commits left. One-line ValueError when there
         is no complete checkpoint or it does not fit `modules`."""
-        from safetensors import SafetensorError
-        from safetensors.numpy import load_file as load_arrays
-        from safetensors.torch import load as load_tensors
-
         from pushgrasp.weights import load_weights
 
-        where = str(self.run_dir)
         found = self.newest_complete()
         if found is None:
-            seen = self._candidates()
-            if seen:
-                newest = max(seen, key=lambda p: (_step_of(p.name), p.name))
-                raise ValueError(f"--resume: no complete checkpoint in {where!r} "
-                                 f"(newest, {newest.name}: {verify(newest)})")
-            old = [n for n in OLD_FORMAT if (self.run_dir / n).exists()]
-            if old:
-                raise ValueError(f"--resume: {where!r} holds a checkpoint in the old format "
-                                 f"({', '.join(old)}; its optimizer state is a pickle, not read "
-                                 f"any more): start a fresh run")
-            raise ValueError(f"--resume: no checkpoint in {where!r}")
+            raise self._missing()
         manifest, path = found
-        # what interrupted commits left: temporaries and anything newer than the one chosen
+        path = self._settle(manifest, path)
+        try:
+            load_weights(modules, path / "weights.safetensors")
+        except ValueError as err:
+            raise ValueError(f"--resume: checkpoint {path.name}: {err}") from None
+        state = _read_state(path)
+        arrays = _read_replay(path) if replay else None
+        self.serial = int(manifest["serial"])
+        self._inherited = True
+        self.last_step = int(manifest["step"])
+        return Checkpoint(path, manifest, state, arrays)
+
+    def _missing(self) -> ValueError:
+        """The one-line error of a run folder without a complete checkpoint."""
+        where = str(self.run_dir)
+        seen = self._candidates()
+        if seen:
+            newest = max(seen, key=lambda p: (_step_of(p.name), p.name))
+            return ValueError(f"--resume: no complete checkpoint in {where!r} "
+                              f"(newest, {newest.name}: {verify(newest)})")
+        old = [n for n in OLD_FORMAT if (self.run_dir / n).exists()]
+        if old:
+            return ValueError(f"--resume: {where!r} holds a checkpoint in the old format "
+                              f"({', '.join(old)}; its optimizer state is a pickle, not read "
+                              f"any more): start a fresh run")
+        return ValueError(f"--resume: no checkpoint in {where!r}")
+
+    def _settle(self, manifest: dict, path: Path) -> Path:
+        """Remove what interrupted commits left (temporaries and anything newer than the
+        chosen checkpoint), finish its rename and point LATEST at it; its final path."""
         for p in self._candidates():
             m = read_manifest(p)
             if p != path and (not p.name.startswith(PREFIX) or m is None
@@ -416,36 +430,42 @@ class CheckpointDir:
         latest = self.run_dir / LATEST
         if not latest.is_file() or latest.read_text().strip() != path.name:
             self._write_latest(path.name)
-        try:
-            load_weights(modules, path / "weights.safetensors")
-        except ValueError as err:
-            raise ValueError(f"--resume: checkpoint {path.name}: {err}") from None
-        try:
-            skeleton = json.loads((path / "state.json").read_text())
-            tensors = {}
-            if (path / "state.safetensors").is_file():
-                try:
-                    tensors = load_tensors((path / "state.safetensors").read_bytes())
-                except SafetensorError as err:  # a pickle, a truncated file, ...
-                    raise ValueError(f"state.safetensors is not a valid safetensors file "
-                                     f"({type(err).__name__})") from None
-            state = decode_state(skeleton, tensors)
-        except ValueError as err:
-            raise ValueError(f"--resume: checkpoint {path.name}: state unreadable: "
-                             f"{str(err).splitlines()[0]}") from None
-        if not isinstance(state, dict):
-            raise ValueError(  # noqa: TRY004 (a bad file, reported like the others)
-                f"--resume: checkpoint {path.name}: state is not a mapping")
-        arrays = None
-        if replay:
-            if not (path / "replay.safetensors").is_file():
-                raise ValueError(f"--resume: checkpoint {path.name} holds no replay buffer")
+        return path
+
+
+def _read_state(path: Path) -> dict:
+    """The trainer state of checkpoint folder path (one-line ValueError if unreadable)."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load as load_tensors
+
+    try:
+        skeleton = json.loads((path / "state.json").read_text())
+        tensors = {}
+        if (path / "state.safetensors").is_file():
             try:
-                arrays = load_arrays(str(path / "replay.safetensors"))
-            except (SafetensorError, OSError) as err:
-                raise ValueError(f"--resume: checkpoint {path.name}: replay unreadable: "
-                                 f"{str(err).splitlines()[0]}") from None
-        self.serial = int(manifest["serial"])
-        self._inherited = True
-        self.last_step = int(manifest["step"])
-        return Checkpoint(path, manifest, state, arrays)
+                tensors = load_tensors((path / "state.safetensors").read_bytes())
+            except SafetensorError as err:  # a pickle, a truncated file, ...
+                raise ValueError(f"state.safetensors is not a valid safetensors file "
+                                 f"({type(err).__name__})") from None
+        state = decode_state(skeleton, tensors)
+    except ValueError as err:
+        raise ValueError(f"--resume: checkpoint {path.name}: state unreadable: "
+                         f"{str(err).splitlines()[0]}") from None
+    if not isinstance(state, dict):
+        raise ValueError(  # noqa: TRY004 (a bad file, reported like the others)
+            f"--resume: checkpoint {path.name}: state is not a mapping")
+    return state
+
+
+def _read_replay(path: Path) -> dict:
+    """The replay arrays of checkpoint folder path (one-line ValueError if absent/unreadable)."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load_file as load_arrays
+
+    if not (path / "replay.safetensors").is_file():
+        raise ValueError(f"--resume: checkpoint {path.name} holds no replay buffer")
+    try:
+        return load_arrays(str(path / "replay.safetensors"))
+    except (SafetensorError, OSError) as err:
+        raise ValueError(f"--resume: checkpoint {path.name}: replay unreadable: "
+                         f"{str(err).splitlines()[0]}") from None

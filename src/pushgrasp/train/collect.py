@@ -11,15 +11,15 @@ Scenes use seeds ``seed_start .. seed_start + episodes - 1``, all below
 scene is ever collected. The dataset is one compressed
 ``.npz`` of plain arrays (loaded with ``allow_pickle=False``):
 
-| key | shape | meaning |
-|---|---|---|
-| ``heightmap`` | (N, 100, 100) float32 | metres above the table, before the grasp |
-| ``pixel`` | (N, 2) int16 | oracle (row, col) |
-| ``yaw`` | (N,) float32 | oracle closing yaw (rad, mod π) |
-| ``seed`` | (N,) int64 | scene seed each example came from |
-| ``blocked_heightmap`` | (M, 100, 100) float32 | states where the oracle found no antipodal grasp |
-| ``blocked_pixel``, ``blocked_yaw`` | (M, 2) int16, (M,) float32 | the fallback grasp it tried there |
-| ``meta`` | () str | JSON: seed range, attempts, successes, config, wall time |
+* ``heightmap`` — shape: (N, 100, 100) float32; meaning: metres above the table, before the grasp
+* ``pixel`` — shape: (N, 2) int16; meaning: oracle (row, col)
+* ``yaw`` — shape: (N,) float32; meaning: oracle closing yaw (rad, mod π)
+* ``seed`` — shape: (N,) int64; meaning: scene seed each example came from
+* ``blocked_heightmap`` — shape: (M, 100, 100) float32; meaning: states where the oracle found no
+  antipodal grasp
+* ``blocked_pixel``, ``blocked_yaw`` — shape: (M, 2) int16, (M,) float32; meaning: the fallback
+  grasp it tried there
+* ``meta`` — shape: () str; meaning: JSON: seed range, attempts, successes, config, wall time
 """
 
 from __future__ import annotations
@@ -127,41 +127,63 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
     if not resume and os.path.isdir(parts):
         shutil.rmtree(parts)
     os.makedirs(parts, exist_ok=True)
-    results = {}
-    for s in seeds:
-        if resume and os.path.isfile(_part_path(parts, s)):
-            try:
-                results[s] = _load_part(parts, s)
-            except (OSError, ValueError, KeyError):
-                pass  # a damaged part is simply collected again
+    results = _saved_parts(parts, seeds) if resume else {}
     todo = [s for s in seeds if s not in results]
     bar = tqdm(total=len(seeds), initial=len(results), desc="collect oracle", unit="ep",
                disable=not progress)
     if todo:
-        from pushgrasp.executors import EpisodeTask, make_executor
-
-        task = EpisodeTask(cfg.oracle, env_kwargs={"sim": cfg.sim()}, job="collect")
-        failed = []
-
-        def done(outcome):
-            if outcome.error is not None:
-                failed.append(f"seed {outcome.seed}: {outcome.error}")
-                return
-            results[outcome.seed] = outcome.record
-            _save_part(parts, outcome.seed, outcome.record)
-            bar.update()
-
-        executor = make_executor(None if cfg.executor == "auto" else cfg.executor,
-                                 workers=cfg.workers)
-        try:
-            executor.run(task, todo, on_done=done)
-        finally:
-            executor.close()
-        if failed:
-            bar.close()
-            raise RuntimeError(f"{len(failed)} collection episode(s) failed (the others are "
-                               f"kept: --resume collects only these): {failed[0]}")
+        _run_episodes(cfg, todo, parts, results, bar)
     bar.close()
+    meta, arrays = _dataset(cfg, seeds, results, t0)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    tmp = out + ".tmp.npz"
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, out)
+    shutil.rmtree(parts, ignore_errors=True)
+    return meta
+
+
+def _saved_parts(parts: str, seeds) -> dict:
+    """The episodes an interrupted run already saved (a damaged part is collected again)."""
+    results = {}
+    for s in seeds:
+        if os.path.isfile(_part_path(parts, s)):
+            try:
+                results[s] = _load_part(parts, s)
+            except (OSError, ValueError, KeyError):
+                pass  # a damaged part is simply collected again
+    return results
+
+
+def _run_episodes(cfg: CollectConfig, todo: list[int], parts: str, results: dict, bar) -> None:
+    """Play the oracle episodes of todo on the executor; save each as it finishes."""
+    from pushgrasp.executors import EpisodeTask, make_executor
+
+    task = EpisodeTask(cfg.oracle, env_kwargs={"sim": cfg.sim()}, job="collect")
+    failed = []
+
+    def done(outcome):
+        if outcome.error is not None:
+            failed.append(f"seed {outcome.seed}: {outcome.error}")
+            return
+        results[outcome.seed] = outcome.record
+        _save_part(parts, outcome.seed, outcome.record)
+        bar.update()
+
+    executor = make_executor(None if cfg.executor == "auto" else cfg.executor,
+                             workers=cfg.workers)
+    try:
+        executor.run(task, todo, on_done=done)
+    finally:
+        executor.close()
+    if failed:
+        bar.close()
+        raise RuntimeError(f"{len(failed)} collection episode(s) failed (the others are "
+                           f"kept: --resume collects only these): {failed[0]}")
+
+
+def _dataset(cfg: CollectConfig, seeds, results: dict, t0: float) -> tuple[dict, dict]:
+    """(meta, arrays) of the dataset: every episode's examples in seed order."""
     hms, pix, yaws, sds = [], [], [], []
     b_hms, b_pix, b_yaws = [], [], []
     attempts = successes = 0
@@ -198,12 +220,7 @@ def collect(cfg: CollectConfig, out: str, progress: bool = True, resume: bool = 
         "blocked_pixel": np.asarray(b_pix, dtype=np.int16).reshape(-1, 2),
         "blocked_yaw": np.asarray(b_yaws, dtype=np.float32),
     }
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    tmp = out + ".tmp.npz"
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, out)
-    shutil.rmtree(parts, ignore_errors=True)
-    return meta
+    return meta, arrays
 
 
 def load_dataset(path: str) -> dict:
@@ -222,7 +239,8 @@ def load_dataset(path: str) -> dict:
             raise
         raise ValueError(f"dataset {path!r} is not a valid npz of plain arrays: {err}") from None
     except Exception as err:  # zipfile.BadZipFile, OSError, EOFError ...
-        raise ValueError(f"dataset {path!r} is corrupt or truncated: {type(err).__name__}: {err}") from None
+        raise ValueError(f"dataset {path!r} is corrupt or truncated: "
+                         f"{type(err).__name__}: {err}") from None
     hm, pix, yaw = data["heightmap"], data["pixel"], data["yaw"]
     n = len(hm)
     if hm.ndim != 3 or pix.shape != (n, 2) or yaw.shape != (n,) or n == 0:

@@ -50,7 +50,8 @@ class GraspRLConfig:
     grasps: int = 2500
     """Total grasp attempts (environment steps)."""
     seed_start: int = 500_000
-    """First training scene seed (collection uses 0…); the run's seeds must stay below VALIDATION_SEED_START."""
+    """First training scene seed (collection uses 0…); the run's seeds must stay below
+    VALIDATION_SEED_START."""
     seed: int = 0
     num_objects: int = 25
     scene_family: str = "mixture"
@@ -218,10 +219,7 @@ class GraspTrainer:
         done = True
         while self.step < cfg.grasps:
             if done:
-                seed = cfg.seed_start + self.episode
-                check_training_seeds(seed, name="training scene seed")  # empty scenes skip one
-                self.policy.reset(seed)
-                obs, info = self.env.reset(seed=seed)
+                obs, info = self._new_episode()
                 done = not info["blocks"]["ids"].size
                 if done:
                     self.episode += 1
@@ -243,24 +241,10 @@ class GraspTrainer:
             done = term or trunc
             if done:
                 pending = None
-                self.episode += 1
-                self.stats["episodes"] += 1
-                self.stats["episodes_cleared"] += int(info["is_success"])
-                self.writer.add_scalar("charts/episode_cleared", float(info["is_success"]), self.step)
+                self._end_episode(info)
             self.step += 1
-            self.stats["successes"] += int(ok)
-            recent.append(ok)
-            w = self.writer
-            w.add_scalar("charts/grasp_success_100", float(np.mean(recent)), self.step)
-            w.add_scalar("charts/r_pos", r_pos, self.step)
-            w.add_scalar("charts/r_ang", r_ang, self.step)
-            w.add_scalar("charts/q", d.q, self.step)
-            if len(self.buffer) >= cfg.warmup:
-                for _ in range(cfg.updates_per_grasp):
-                    losses = self.update()
-                if self.step % 10 == 0:
-                    for k, v in losses.items():
-                        w.add_scalar(f"losses/{k}", v, self.step)
+            self._log_grasp(ok, r_pos, r_ang, d.q)
+            self._learn()
             bar.update()
             bar.set_postfix(success=f"{np.mean(recent):.2f}", ep=self.episode)
             every, last = cfg.checkpoint_every, self.checkpoints.last_step or 0
@@ -277,6 +261,39 @@ class GraspTrainer:
                 "train_grasp_success_last100": float(np.mean(recent)) if recent else None,
                 "train_episodes_finished": self.stats["episodes"],
                 "train_episodes_cleared": self.stats["episodes_cleared"]}
+
+    def _new_episode(self):
+        """Reset the policy and the env to the next training scene; (obs, info)."""
+        seed = self.cfg.seed_start + self.episode
+        check_training_seeds(seed, name="training scene seed")  # empty scenes skip one
+        self.policy.reset(seed)
+        return self.env.reset(seed=seed)
+
+    def _end_episode(self, info: dict) -> None:
+        self.episode += 1
+        self.stats["episodes"] += 1
+        self.stats["episodes_cleared"] += int(info["is_success"])
+        self.writer.add_scalar("charts/episode_cleared", float(info["is_success"]), self.step)
+
+    def _log_grasp(self, ok: bool, r_pos: float, r_ang: float, q: float) -> None:
+        """Count the grasp just taken; its scalars and the last-100 success rate."""
+        self.stats["successes"] += int(ok)
+        self.recent.append(ok)
+        w = self.writer
+        w.add_scalar("charts/grasp_success_100", float(np.mean(self.recent)), self.step)
+        w.add_scalar("charts/r_pos", r_pos, self.step)
+        w.add_scalar("charts/r_ang", r_ang, self.step)
+        w.add_scalar("charts/q", q, self.step)
+
+    def _learn(self) -> None:
+        """updates_per_grasp updates once the buffer holds warmup rows; losses every 10."""
+        cfg = self.cfg
+        if len(self.buffer) >= cfg.warmup:
+            for _ in range(cfg.updates_per_grasp):
+                losses = self.update()
+            if self.step % 10 == 0:
+                for k, v in losses.items():
+                    self.writer.add_scalar(f"losses/{k}", v, self.step)
 
 
 def angle_batch(buffer: ReplayBuffer, idx) -> AngleBatch:

@@ -44,7 +44,7 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     from pushgrasp.train.collect import CollectConfig, collect
     from pushgrasp.train.grasp_rl import GraspRLConfig, run_grasp_rl
     from pushgrasp.train.pretrain import PretrainConfig, run_pretrain
-    from pushgrasp.weights import record_test_metrics, save_card
+    from pushgrasp.weights import save_card
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -70,15 +70,8 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
                  str(out / "logs" / "grasp"), data, command=cmd, progress=progress)
     times["train_grasp_s"] = time.perf_counter() - t
     if pushes > 0:
-        from pushgrasp.train.push_rl import PushRLConfig, run_push_rl
-
         t = time.perf_counter()
-        push_cfg = PushRLConfig(pushes=pushes, scene_family=family, camera=camera)
-        if push_episodes:
-            push_cfg = dataclasses.replace(push_cfg, max_episodes=push_episodes)
-        run_push_rl(gr, str(out / "push.safetensors"), push_cfg,
-                    str(out / "logs" / "push"),
-                    command=cmd, progress=progress)
+        _train_push(gr, out, pushes, push_episodes, family, camera, cmd, progress)
         times["train_push_s"] = time.perf_counter() - t
     if vpg_job is not None:
         times.update(vpg_job.result())
@@ -86,16 +79,34 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     times["total_s"] = time.perf_counter() - t0
     summary = {"command": cmd, "times": times, "data_examples": meta["examples"]}
     if eval_episodes:
-        from pushgrasp.eval import evaluate as ev
-
         for name, path in (("pretrained", pre), ("grasp", gr)):
-            recs = ev.evaluate(name, ev.test_seeds(eval_episodes), workers=workers,
-                               policy_kwargs={"weights": path}, progress=progress)
-            s = ev.summarize(recs, name)
-            s.pop("per_episode")
-            summary[f"eval_{name}"] = s
-            record_test_metrics(Path(path).with_suffix(".json"), f"evaluate: {name}", s,
-                                f"pushgrasp evaluate --policy {name} --weights {path} "
-                                f"--episodes {eval_episodes}")
+            summary[f"eval_{name}"] = _evaluate(name, path, eval_episodes, workers, progress)
     save_card(summary, out / "pipeline.json")
     return summary
+
+
+def _train_push(gr: str, out: Path, pushes: int, push_episodes: int | None, family: str,
+                camera: str, cmd: str, progress: bool) -> None:
+    """The push stage against the grasp agent in gr."""
+    from pushgrasp.train.push_rl import PushRLConfig, run_push_rl
+
+    push_cfg = PushRLConfig(pushes=pushes, scene_family=family, camera=camera)
+    if push_episodes:
+        push_cfg = dataclasses.replace(push_cfg, max_episodes=push_episodes)
+    run_push_rl(gr, str(out / "push.safetensors"), push_cfg, str(out / "logs" / "push"),
+                command=cmd, progress=progress)
+
+
+def _evaluate(name: str, path: str, episodes: int, workers: int, progress: bool) -> dict:
+    """Evaluate a stage's weights on the first test seeds; record the metrics in its card."""
+    from pushgrasp.eval import evaluate as ev
+    from pushgrasp.weights import record_test_metrics
+
+    recs = ev.evaluate(name, ev.test_seeds(episodes), workers=workers,
+                       policy_kwargs={"weights": path}, progress=progress)
+    s = ev.summarize(recs, name)
+    s.pop("per_episode")
+    record_test_metrics(Path(path).with_suffix(".json"), f"evaluate: {name}", s,
+                        f"pushgrasp evaluate --policy {name} --weights {path} "
+                        f"--episodes {episodes}")
+    return s

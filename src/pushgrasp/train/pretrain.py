@@ -249,6 +249,43 @@ def _load_checkpoint(ckpt, nets, opt, sched, rng) -> tuple[int, int, list, float
             int(ck["resumes"]) + 1)
 
 
+def _batch_loss(nets: GraspNets, data: dict, j, cfg: PretrainConfig, rng):
+    """(loss, position CE, actor loss, critic loss) of the examples j, augmented, plus the
+    blocked-state critic term on a batch of blocked states."""
+    hm, pix, yaw = data["heightmap"][j], data["pixel"][j], data["yaw"][j]
+    if cfg.augment:
+        hm, pix, yaw = d4_transform(hm, pix, yaw, int(rng.integers(4)),
+                                    bool(rng.integers(2)))
+    hm_t = torch.as_tensor(hm)
+    pix = pix.astype(np.int64)
+    p_loss, ce, _ = position_loss(nets, hm_t, pix, cfg, rng)
+    a_loss, c_loss = angle_losses(nets, hm_t, pix, np.asarray(yaw, np.float64), cfg, rng)
+    loss = p_loss + a_loss + c_loss
+    n_blocked = len(data.get("blocked_yaw", ()))
+    if n_blocked and cfg.blocked_batch > 0:
+        jb = np.sort(rng.choice(n_blocked, size=min(cfg.blocked_batch, n_blocked),
+                                replace=False))
+        bh, bp, by = (data[k][jb] for k in ("blocked_heightmap", "blocked_pixel",
+                                            "blocked_yaw"))
+        if cfg.augment:
+            bh, bp, by = d4_transform(bh, bp, by, int(rng.integers(4)),
+                                      bool(rng.integers(2)))
+        loss = loss + cfg.blocked_weight * blocked_critic_loss(
+            nets, torch.as_tensor(bh), bp.astype(np.int64), np.asarray(by, np.float64),
+            rng)
+    return loss, ce, a_loss, c_loss
+
+
+def _validate(nets, data, val_idx, cfg, writer, step: int, log, epoch: int) -> dict:
+    """The held-out metrics after an epoch, logged."""
+    val = evaluate_split(nets, data, val_idx, cfg)
+    if writer is not None:
+        for k, v in val.items():
+            writer.add_scalar(f"val/{k}", v, step)
+    log(f"epoch {epoch + 1}: " + json.dumps({k: round(v, 4) for k, v in val.items()}))
+    return val
+
+
 def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, writer=None,
              progress: bool = True, log=print, checkpoint_dir=None,
              resume: bool = False) -> tuple[GraspNets, dict]:
@@ -268,11 +305,9 @@ def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, wri
     if len(train_idx) == 0:
         raise ValueError("pretrain: the dataset has no training examples after the split")
     params = list(nets.parameters())
-    opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     steps_per_epoch = max(1, len(train_idx) // cfg.batch_size)
     total = steps_per_epoch * cfg.epochs
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=max(total, 1),
-                                                pct_start=0.15)
+    opt, sched = _optimizer(params, cfg, total)
     from pushgrasp.train.checkpoint import CheckpointDir
 
     t0 = time.perf_counter()
@@ -288,47 +323,12 @@ def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, wri
         perm = rng.permutation(train_idx)
         for s in range(steps_per_epoch):
             j = np.sort(perm[s * cfg.batch_size:(s + 1) * cfg.batch_size])
-            hm, pix, yaw = data["heightmap"][j], data["pixel"][j], data["yaw"][j]
-            if cfg.augment:
-                hm, pix, yaw = d4_transform(hm, pix, yaw, int(rng.integers(4)),
-                                            bool(rng.integers(2)))
-            hm_t = torch.as_tensor(hm)
-            pix = pix.astype(np.int64)
-            p_loss, ce, _ = position_loss(nets, hm_t, pix, cfg, rng)
-            a_loss, c_loss = angle_losses(nets, hm_t, pix, np.asarray(yaw, np.float64), cfg, rng)
-            loss = p_loss + a_loss + c_loss
-            n_blocked = len(data.get("blocked_yaw", ()))
-            if n_blocked and cfg.blocked_batch > 0:
-                jb = np.sort(rng.choice(n_blocked, size=min(cfg.blocked_batch, n_blocked),
-                                        replace=False))
-                bh, bp, by = (data[k][jb] for k in ("blocked_heightmap", "blocked_pixel",
-                                                    "blocked_yaw"))
-                if cfg.augment:
-                    bh, bp, by = d4_transform(bh, bp, by, int(rng.integers(4)),
-                                              bool(rng.integers(2)))
-                loss = loss + cfg.blocked_weight * blocked_critic_loss(
-                    nets, torch.as_tensor(bh), bp.astype(np.int64), np.asarray(by, np.float64),
-                    rng)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(params, 10.0)
-            opt.step()
-            sched.step()
+            losses = _step(nets, data, j, cfg, rng, params, opt, sched)
             step += 1
-            bar.update()
-            bar.set_postfix(ce=f"{ce.item():.2f}", actor=f"{a_loss.item():.3f}",
-                            critic=f"{c_loss.item():.3f}")
-            if writer is not None and step % 10 == 0:
-                writer.add_scalar("losses/position_ce", ce.item(), step)
-                writer.add_scalar("losses/actor_mse", a_loss.item(), step)
-                writer.add_scalar("losses/critic_mse", c_loss.item(), step)
+            _log_step(bar, writer, step, losses)
         entry = {"epoch": epoch + 1, "wall_s": wall_before + time.perf_counter() - t0}
         if len(val_idx):
-            entry["val"] = evaluate_split(nets, data, val_idx, cfg)
-            if writer is not None:
-                for k, v in entry["val"].items():
-                    writer.add_scalar(f"val/{k}", v, step)
-            log(f"epoch {epoch + 1}: " + json.dumps({k: round(v, 4) for k, v in entry["val"].items()}))
+            entry["val"] = _validate(nets, data, val_idx, cfg, writer, step, log, epoch)
         history.append(entry)
         if ckpt is not None:
             nets.eval()
@@ -344,6 +344,36 @@ def pretrain(data: dict, cfg: PretrainConfig, nets: GraspNets | None = None, wri
         metrics["val"] = history[-1]["val"] if history else evaluate_split(nets, data, val_idx, cfg)
     nets.eval()
     return nets, metrics
+
+
+def _log_step(bar, writer, step: int, losses) -> None:
+    ce, a_loss, c_loss = losses
+    bar.update()
+    bar.set_postfix(ce=f"{ce.item():.2f}", actor=f"{a_loss.item():.3f}",
+                    critic=f"{c_loss.item():.3f}")
+    if writer is not None and step % 10 == 0:
+        for name, v in zip(("position_ce", "actor_mse", "critic_mse"), losses):
+            writer.add_scalar(f"losses/{name}", v.item(), step)
+
+
+def _step(nets, data, j, cfg: PretrainConfig, rng, params, opt, sched):
+    """One optimizer step on the examples j (gradients clipped to norm 10); its (position CE,
+    actor loss, critic loss)."""
+    loss, ce, a_loss, c_loss = _batch_loss(nets, data, j, cfg, rng)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(params, 10.0)
+    opt.step()
+    sched.step()
+    return ce, a_loss, c_loss
+
+
+def _optimizer(params, cfg: PretrainConfig, total: int):
+    """Adam with weight decay under a one-cycle learning-rate schedule over total steps."""
+    opt = torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=max(total, 1),
+                                                pct_start=0.15)
+    return opt, sched
 
 
 def run_pretrain(data_path: str, out: str, cfg: PretrainConfig, run_dir: str | None = None,

@@ -32,7 +32,8 @@ Trunk
     upsampling (×4) back to full resolution (the turn back is done on the quarter-resolution
     map, before upsampling, which is cheaper). Width 24 keeps one decision (16 rotations × 2
     nets, batched over rotations) near 70 ms on one CPU thread. Batch norm is left out:
-    training backpropagates single samples (VPG's batch of one), where batch statistics are meaningless.
+    training backpropagates single samples (VPG's batch of one), where batch statistics are
+    meaningless.
 
 Candidate pixels (a documented deviation, shared with our grasp agent)
     Grasps are taken only at pixels higher than ``OCCUPIED_HEIGHT`` and pushes only start

@@ -40,7 +40,8 @@ Decisions (documented and tested where testable):
   pass and 0.91 after three. ``--optimizer sgd --lr 1e-4`` restores VPG's values.
 * **Training scenes**: ``num_objects`` = 10 blocks, as VPG trained with 10 objects (tested with
   30); seeds from ``seed_start`` = 300 000 up (training range, disjoint from the oracle
-  collection's 0–200 000, below the validation and test seeds; ``config.check_training_seeds``). An episode ends by the env's
+  collection's 0–200 000, below the validation and test seeds; ``config.check_training_seeds``).
+  An episode ends by the env's
   rules (cleared, 10 failed grasps in a row, action cap), then the next seed is loaded.
 * **Resume**: checkpoints (train/checkpoint.py) commit the weights, the optimizer, counters,
   RNG states and the replay memory as one unit (safetensors + JSON, no pickle). They are written
@@ -150,7 +151,8 @@ class VPGTrainConfig:
         return self.variant == "vpg-grasp-only"
 
 
-def vpg_reward(primitive: int, grasp_success: bool, changed: bool, push_reward: float = 0.5) -> float:
+def vpg_reward(primitive: int, grasp_success: bool, changed: bool,
+               push_reward: float = 0.5) -> float:
     """1 for a successful grasp, push_reward for a push that changed the scene, else 0."""
     if primitive == GRASP:
         return 1.0 if grasp_success else 0.0
@@ -169,6 +171,26 @@ def sample_opposite(replay: ReplayBuffer, primitive: int, reward: float,
     d, n = replay.data, len(replay)
     mask = (d["primitive"][:n] == primitive) & np.isclose(d["reward"][:n], reward)
     return replay.ranked(mask, "surprise", rng, power)
+
+
+@dataclass
+class _Step:
+    """What one training action produced (VPGTrainer._act_and_learn)."""
+
+    prim: int
+    ok: bool
+    changed: bool
+    reward: float
+    label: float
+    q_pred: float
+    loss_c: float
+    index: int
+    """Its row in the replay buffer."""
+    term: bool
+    trunc: bool
+    info: dict
+    hm2: np.ndarray
+    q2: dict | None
 
 
 class VPGTrainer:
@@ -291,98 +313,123 @@ class VPGTrainer:
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         t0 = time.perf_counter()
-        recent, recent_push = self.recent, self.recent_push
         failed = FailureMemory()  # the policy's memory of failed grasps, as at test time
         bar = tqdm(total=cfg.steps, initial=self.step, desc=f"train {cfg.variant}", unit="act",
                    disable=not progress)
         obs, info = self._new_episode()
         hm = obs["heightmap"]
         q = self.q_maps(hm)
-        w = self.writer
-        loss_c = loss_r = float("nan")
+        loss_r = float("nan")
         while self.step < cfg.steps:
-            masks = candidate_masks(hm, failed)
             eps = self.epsilon(self.step)
-            prim, k, pixel, _explored = self.choose(q, masks, eps)
-            q_pred = float(q[prim][k, pixel[0], pixel[1]])
-            obs2, _, term, trunc, info = self.env.step(action_of(prim, k, pixel,
-                                                                 self.nets.num_rotations))
-            hm2 = obs2["heightmap"]
-            ok = bool(info["grasp_success"])
-            changed = scene_changed(hm, hm2, ok, cfg.change_height, cfg.change_pixels)
-            reward = vpg_reward(prim, ok, changed, cfg.push_reward)
-            if prim == GRASP and not ok:
-                failed.remember(pixel)
-            elif changed:
-                failed.forget()
-            q2 = self.q_maps(hm2) if not term else None
-            future = 0.0
-            if q2 is not None and changed:
-                future = self.future_value(q2, candidate_masks(hm2, failed))
-            label = reward + cfg.gamma * future
-            loss_c = self.backprop(hm, prim, k, pixel, label)
-            i = self.replay.add(heightmap=hm.astype(np.float16), primitive=prim, rotation=k,
-                                pixel=pixel, reward=reward, label=label,
-                                surprise=abs(q_pred - label))
-            for _ in range(cfg.replay_per_step):
-                opposite = (0.0 if reward > 0 else (1.0 if prim == GRASP else cfg.push_reward))
-                j = sample_opposite(self.replay, prim, opposite, self.rng, cfg.replay_power)
-                if j is None or j == i:
-                    continue
-                d = self.replay.data
-                with torch.no_grad():
-                    self.nets.eval()
-                    qj = self.nets.q_at(d["heightmap"][j].astype(np.float32), int(d["primitive"][j]),
-                                        int(d["rotation"][j]), d["pixel"][j])
-                loss_r = self.backprop(d["heightmap"][j].astype(np.float32), int(d["primitive"][j]),
-                                       int(d["rotation"][j]), d["pixel"][j], float(d["label"][j]))
-                d["surprise"][j] = abs(float(qj) - float(d["label"][j]))
-            # bookkeeping
+            st = self._act_and_learn(hm, q, failed, eps)
+            loss_r = self._replay_opposite(st, loss_r)
             self.step += 1
-            s = self.stats
-            if prim == GRASP:
-                s["grasps"] += 1
-                s["successes"] += int(ok)
-                recent.append(ok)
-            else:
-                s["pushes"] += 1
-                s["pushes_changed"] += int(changed)
-                recent_push.append(changed)
-            w.add_scalar("charts/epsilon", eps, self.step)
-            w.add_scalar("charts/q_executed", q_pred, self.step)
-            w.add_scalar("charts/label", label, self.step)
-            w.add_scalar("charts/push", float(prim == PUSH), self.step)
-            if recent:
-                w.add_scalar("charts/grasp_success_100", float(np.mean(recent)), self.step)
-            if recent_push:
-                w.add_scalar("charts/push_changed_100", float(np.mean(recent_push)), self.step)
-            w.add_scalar("losses/huber_current", loss_c, self.step)
-            if np.isfinite(loss_r):
-                w.add_scalar("losses/huber_replay", loss_r, self.step)
-            if term or trunc:
-                self.episode += 1
-                s["episodes"] += 1
-                s["episodes_cleared"] += int(info["is_success"])
-                w.add_scalar("charts/episode_cleared", float(info["is_success"]), self.step)
-                w.add_scalar("charts/episode_actions", info["actions"], self.step)
+            self._log_step(st, eps, loss_r)
+            if st.term or st.trunc:
+                self._end_episode(st.info, t0)
                 failed.forget()
-                every, last = cfg.checkpoint_every, self.checkpoints.last_step or 0
-                if every and self.step < cfg.steps and self.step // every > last // every:
-                    self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
                 obs, info = self._new_episode()
                 hm = obs["heightmap"]
                 q = self.q_maps(hm)
             else:
-                hm, q = hm2, q2
+                hm, q = st.hm2, st.q2
             bar.update()
-            bar.set_postfix(gs=f"{np.mean(recent) if recent else 0:.2f}",
-                            push=s["pushes"], ep=self.episode, eps=f"{eps:.2f}")
+            bar.set_postfix(gs=f"{np.mean(self.recent) if self.recent else 0:.2f}",
+                            push=self.stats["pushes"], ep=self.episode, eps=f"{eps:.2f}")
         bar.close()
         wall = self.wall_before + time.perf_counter() - t0
         if self.checkpoints.last_step != self.step:
             self.save_checkpoint(wall=wall)
         self.writer.close()
-        s = self.stats
+        return self._summary(wall)
+
+    def _act_and_learn(self, hm, q, failed: FailureMemory, eps: float) -> _Step:
+        """One action: choose it (ε-greedy over the masked Q maps), step the env, update the
+        failure memory, label it (reward + γ·future) and backpropagate it; store it in replay."""
+        cfg = self.cfg
+        masks = candidate_masks(hm, failed)
+        prim, k, pixel, _explored = self.choose(q, masks, eps)
+        q_pred = float(q[prim][k, pixel[0], pixel[1]])
+        obs2, _, term, trunc, info = self.env.step(action_of(prim, k, pixel,
+                                                             self.nets.num_rotations))
+        hm2 = obs2["heightmap"]
+        ok = bool(info["grasp_success"])
+        changed = scene_changed(hm, hm2, ok, cfg.change_height, cfg.change_pixels)
+        reward = vpg_reward(prim, ok, changed, cfg.push_reward)
+        if prim == GRASP and not ok:
+            failed.remember(pixel)
+        elif changed:
+            failed.forget()
+        q2 = self.q_maps(hm2) if not term else None
+        future = 0.0
+        if q2 is not None and changed:
+            future = self.future_value(q2, candidate_masks(hm2, failed))
+        label = reward + cfg.gamma * future
+        loss_c = self.backprop(hm, prim, k, pixel, label)
+        i = self.replay.add(heightmap=hm.astype(np.float16), primitive=prim, rotation=k,
+                            pixel=pixel, reward=reward, label=label,
+                            surprise=abs(q_pred - label))
+        return _Step(prim, ok, changed, reward, label, q_pred, loss_c, i, term, trunc, info,
+                     hm2, q2)
+
+    def _replay_opposite(self, st: _Step, loss_r: float) -> float:
+        """VPG's prioritized experience replay: replay_per_step samples of the opposite
+        outcome; returns the last replay loss (loss_r if none was replayed)."""
+        cfg = self.cfg
+        prim, reward = st.prim, st.reward
+        for _ in range(cfg.replay_per_step):
+            opposite = (0.0 if reward > 0 else (1.0 if prim == GRASP else cfg.push_reward))
+            j = sample_opposite(self.replay, prim, opposite, self.rng, cfg.replay_power)
+            if j is None or j == st.index:
+                continue
+            d = self.replay.data
+            with torch.no_grad():
+                self.nets.eval()
+                qj = self.nets.q_at(d["heightmap"][j].astype(np.float32), int(d["primitive"][j]),
+                                    int(d["rotation"][j]), d["pixel"][j])
+            loss_r = self.backprop(d["heightmap"][j].astype(np.float32), int(d["primitive"][j]),
+                                   int(d["rotation"][j]), d["pixel"][j], float(d["label"][j]))
+            d["surprise"][j] = abs(float(qj) - float(d["label"][j]))
+        return loss_r
+
+    def _log_step(self, st: _Step, eps: float, loss_r: float) -> None:
+        """Counters, the 100-action windows and the step's TensorBoard scalars."""
+        s, w = self.stats, self.writer
+        if st.prim == GRASP:
+            s["grasps"] += 1
+            s["successes"] += int(st.ok)
+            self.recent.append(st.ok)
+        else:
+            s["pushes"] += 1
+            s["pushes_changed"] += int(st.changed)
+            self.recent_push.append(st.changed)
+        w.add_scalar("charts/epsilon", eps, self.step)
+        w.add_scalar("charts/q_executed", st.q_pred, self.step)
+        w.add_scalar("charts/label", st.label, self.step)
+        w.add_scalar("charts/push", float(st.prim == PUSH), self.step)
+        if self.recent:
+            w.add_scalar("charts/grasp_success_100", float(np.mean(self.recent)), self.step)
+        if self.recent_push:
+            w.add_scalar("charts/push_changed_100", float(np.mean(self.recent_push)), self.step)
+        w.add_scalar("losses/huber_current", st.loss_c, self.step)
+        if np.isfinite(loss_r):
+            w.add_scalar("losses/huber_replay", loss_r, self.step)
+
+    def _end_episode(self, info: dict, t0: float) -> None:
+        """Count the finished episode; checkpoint when one is due."""
+        s, w, cfg = self.stats, self.writer, self.cfg
+        self.episode += 1
+        s["episodes"] += 1
+        s["episodes_cleared"] += int(info["is_success"])
+        w.add_scalar("charts/episode_cleared", float(info["is_success"]), self.step)
+        w.add_scalar("charts/episode_actions", info["actions"], self.step)
+        every, last = cfg.checkpoint_every, self.checkpoints.last_step or 0
+        if every and self.step < cfg.steps and self.step // every > last // every:
+            self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
+
+    def _summary(self, wall: float) -> dict:
+        s, recent = self.stats, self.recent
         return {"steps": self.step, "episodes": self.episode, "wall_s": wall,
                 "resumes": self.resumes,
                 "train_grasps": s["grasps"], "train_pushes": s["pushes"],
