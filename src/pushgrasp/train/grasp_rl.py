@@ -21,11 +21,8 @@ scene there, with the interrupted scene's seed.
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
-from collections import deque
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -40,8 +37,9 @@ from pushgrasp.config import (
 )
 from pushgrasp.models.grasp import GraspNets, normalize_heights
 from pushgrasp.rewards import angle_reward, position_reward
-from pushgrasp.train.checkpoint import CheckpointDir, resume_run, rng_state
+from pushgrasp.train.checkpoint import resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, grasp_fields
+from pushgrasp.train.run import RunState
 from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config, position_update
 
 
@@ -101,16 +99,12 @@ class GraspRLConfig:
         return self
 
 
-class GraspTrainer:
+class GraspTrainer(RunState):
     def __init__(self, cfg: GraspRLConfig, nets: GraspNets, run_dir, data: dict | None = None):
-        from torch.utils.tensorboard import SummaryWriter
-
         from pushgrasp.agents.grasp import DualBranchGraspPolicy
         from pushgrasp.env import ClutterEnv
 
         self.cfg = cfg.validate()
-        self.run_dir = Path(run_dir)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
         self.nets = nets
         self.sim = cfg.sim()
         self.env = ClutterEnv(sim=self.sim)
@@ -125,17 +119,9 @@ class GraspTrainer:
         torch.manual_seed(cfg.seed)
         self.data = data
         self.step = 0
-        self.episode = 0
-        self.stats = {"successes": 0, "episodes_cleared": 0, "episodes": 0}
-        self.recent: deque = deque(maxlen=100)
-        """Outcomes of the last 100 grasps of the whole run (kept across --resume)."""
-        self.wall_before = 0.0
-        """Training seconds of the earlier parts of a resumed run."""
-        self.resumes = 0
-        self.checkpoints = CheckpointDir(self.run_dir)
-        self.writer = SummaryWriter(str(self.run_dir))
-        with open(self.run_dir / "config.json", "w") as f:
-            json.dump({"grasp_rl": dataclasses.asdict(cfg)}, f, indent=1)
+        # self.recent: outcomes of the last 100 grasps of the whole run (kept across --resume)
+        self.open_run(run_dir, "grasp_rl", cfg, stats=("successes", "episodes_cleared",
+                                                       "episodes"), windows=("recent",))
 
     # ------------------------------------------------------------------ checkpoints
     def _modules(self) -> nn.ModuleDict:
@@ -147,10 +133,7 @@ class GraspTrainer:
         arrays, counters = self.buffer.state()
         state = {"trainer": "grasp", **self.td3.optimizer_state(),
                  "pos_opt": self.pos_opt.state_dict(), "step": self.step,
-                 "episode": self.episode, "stats": dict(self.stats),
-                 "recent": [bool(x) for x in self.recent], "replay": counters,
-                 "wall_s": self.wall_before if wall is None else wall,
-                 "resumes": self.resumes, "rng": rng_state(self.rng)}
+                 **self.run_state(wall), "replay": counters, "rng": rng_state(self.rng)}
         self.checkpoints.commit(self.step, self._modules(), state, arrays)
 
     def load_checkpoint(self) -> None:
@@ -161,9 +144,8 @@ class GraspTrainer:
         ck = self.checkpoints.load(self._modules(), replay=True)
         self.td3.load_optimizer_state(ck)
         load_optimizer(self.pos_opt, ck["pos_opt"], "pos_opt")
-        self.step, self.episode = int(ck["step"]), int(ck["episode"])
-        self.stats = {k: int(ck[f"stats.{k}"]) for k in self.stats}
-        self.recent = deque((bool(x) for x in ck["recent"]), maxlen=100)
+        self.step = int(ck["step"])
+        self.restore_run(ck)
         self.wall_before, self.resumes = resume_run(ck, self.buffer, self.rng)
 
     # ------------------------------------------------------------------ updates
@@ -247,14 +229,10 @@ class GraspTrainer:
             self._learn()
             bar.update()
             bar.set_postfix(success=f"{np.mean(recent):.2f}", ep=self.episode)
-            every, last = cfg.checkpoint_every, self.checkpoints.last_step or 0
-            if done and every and self.step // every > last // every:
-                self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
+            if done and self.checkpoint_due(self.step, cfg.checkpoint_every):
+                self.save_checkpoint(wall=self.elapsed(t0))
         bar.close()
-        wall = self.wall_before + time.perf_counter() - t0
-        if self.checkpoints.last_step != self.step:
-            self.save_checkpoint(wall=wall)
-        self.writer.close()
+        wall = self.close_run(self.step, t0)
         return {"grasps": self.step, "episodes": self.episode, "wall_s": wall,
                 "resumes": self.resumes,
                 "train_grasp_success": self.stats["successes"] / max(self.step, 1),

@@ -44,8 +44,9 @@ from pushgrasp.config import (
 )
 from pushgrasp.eval.metrics import action_efficiency, grasp_success
 from pushgrasp.rewards import push_reward
-from pushgrasp.train.checkpoint import CheckpointDir, resume_run, rng_state
+from pushgrasp.train.checkpoint import resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, push_fields
+from pushgrasp.train.run import RunState
 from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config
 
 
@@ -146,16 +147,12 @@ def push_batch(buffer: ReplayBuffer, idx) -> AngleBatch:
                       p, torch.ones(len(idx)))
 
 
-class PushTrainer:
+class PushTrainer(RunState):
     def __init__(self, cfg: PushRLConfig, grasp_policy, push_nets, run_dir):
-        from torch.utils.tensorboard import SummaryWriter
-
         from pushgrasp.agents.system import FullSystemPolicy
         from pushgrasp.env import ClutterEnv
 
         self.cfg = cfg.validate()
-        self.run_dir = Path(run_dir)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
         self.nets = push_nets
 
         self.env = ClutterEnv(sim=cfg.sim())
@@ -165,18 +162,11 @@ class PushTrainer:
         self.buffer = ReplayBuffer(cfg.replay_capacity, push_fields(PATCH_SIZE))
         self.rng = np.random.default_rng(cfg.seed)
         torch.manual_seed(cfg.seed)
-        self.episode = 0
         self.pushes = 0
         self.history: list[dict] = []
         """One row per finished episode: grasp success, pushes, mean R_push so far."""
-        self.wall_before = 0.0
-        """Training seconds of the earlier parts of a resumed run."""
-        self.resumes = 0
-        self.checkpoints = CheckpointDir(self.run_dir)
         self._saved: tuple[int, int] | None = None  # (episode, pushes) of the last commit
-        self.writer = SummaryWriter(str(self.run_dir))
-        with open(self.run_dir / "config.json", "w") as f:
-            json.dump({"push_rl": dataclasses.asdict(cfg)}, f, indent=1)
+        self.open_run(run_dir, "push_rl", cfg)
 
     # ------------------------------------------------------------------ checkpoints
     def _modules(self) -> nn.ModuleDict:
@@ -185,10 +175,9 @@ class PushTrainer:
     def save_checkpoint(self, wall: float | None = None) -> None:
         """Commit nets, optimizers, RNG, counters, history and replay as one checkpoint."""
         arrays, counters = self.buffer.state()
-        state = {"trainer": "push", **self.td3.optimizer_state(), "episode": self.episode,
+        state = {"trainer": "push", **self.td3.optimizer_state(), **self.run_state(wall),
                  "pushes": self.pushes, "history": self.history, "replay": counters,
-                 "wall_s": self.wall_before if wall is None else wall,
-                 "resumes": self.resumes, "rng": rng_state(self.rng)}
+                 "rng": rng_state(self.rng)}
         self.checkpoints.commit(self.pushes, self._modules(), state, arrays)
         self._saved = (self.episode, self.pushes)
 
@@ -197,7 +186,8 @@ class PushTrainer:
         there is none or it does not fit)."""
         ck = self.checkpoints.load(self._modules(), replay=True)
         self.td3.load_optimizer_state(ck)
-        self.episode, self.pushes = int(ck["episode"]), int(ck["pushes"])
+        self.restore_run(ck)
+        self.pushes = int(ck["pushes"])
         self.history = list(ck["history"])
         self.wall_before, self.resumes = resume_run(ck, self.buffer, self.rng)
         self._saved = (self.episode, self.pushes)
@@ -284,10 +274,10 @@ class PushTrainer:
             bar.update(min(self.pushes, cfg.pushes) - min(before, cfg.pushes))
             bar.set_postfix(ep=self.episode,
                             grasp_success=f"{np.mean(recent):.2f}" if recent else "-")
-            if every and self.pushes // every > (self.checkpoints.last_step or 0) // every:
-                self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
+            if self.checkpoint_due(self.pushes, every):
+                self.save_checkpoint(wall=self.elapsed(t0))
         bar.close()
-        wall = self.wall_before + time.perf_counter() - t0
+        wall = self.elapsed(t0)
         if self._saved != (self.episode, self.pushes):
             self.save_checkpoint(wall=wall)
         self.writer.close()

@@ -53,11 +53,8 @@ Decisions (documented and tested where testable):
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
-from collections import deque
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -76,8 +73,9 @@ from pushgrasp.baselines.vpg.policy import (
     scene_changed,
 )
 from pushgrasp.config import ConfigError, SimConfig, check_training_seeds
-from pushgrasp.train.checkpoint import CheckpointDir, load_optimizer, resume_run, rng_state
+from pushgrasp.train.checkpoint import load_optimizer, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, vpg_fields
+from pushgrasp.train.run import RunState
 
 VARIANTS = ("vpg", "vpg-grasp-only")
 
@@ -193,15 +191,11 @@ class _Step:
     q2: dict | None
 
 
-class VPGTrainer:
+class VPGTrainer(RunState):
     def __init__(self, cfg: VPGTrainConfig, run_dir, nets: VPGNets | None = None):
-        from torch.utils.tensorboard import SummaryWriter
-
         from pushgrasp.env import ClutterEnv
 
         self.cfg = cfg.validate()
-        self.run_dir = Path(run_dir)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
         torch.manual_seed(cfg.seed)
         self.nets = nets or VPGNets(width=cfg.width)
         self.env = ClutterEnv(sim=cfg.sim())
@@ -215,18 +209,10 @@ class VPGTrainer:
         self.replay = replay_memory(cfg.steps, self.sim.heightmap_size)
         self.rng = np.random.default_rng(cfg.seed)
         self.step = 0
-        self.episode = 0
-        self.stats = {"grasps": 0, "successes": 0, "pushes": 0, "pushes_changed": 0,
-                      "episodes": 0, "episodes_cleared": 0}
-        self.recent: deque = deque(maxlen=100)
-        """Outcomes of the last 100 grasps of the whole run (kept across --resume)."""
-        self.recent_push: deque = deque(maxlen=100)
-        self.wall_before = 0.0
-        self.resumes = 0
-        self.checkpoints = CheckpointDir(self.run_dir)
-        self.writer = SummaryWriter(str(self.run_dir))
-        with open(self.run_dir / "config.json", "w") as f:
-            json.dump({"vpg_train": dataclasses.asdict(cfg)}, f, indent=1)
+        # self.recent, self.recent_push: the last 100 grasps and pushes of the whole run
+        self.open_run(run_dir, "vpg_train", cfg,
+                      stats=("grasps", "successes", "pushes", "pushes_changed", "episodes",
+                             "episodes_cleared"), windows=("recent", "recent_push"))
 
     @property
     def primitives(self) -> tuple[int, ...]:
@@ -242,11 +228,8 @@ class VPGTrainer:
         seconds so far, this run and earlier ones (kept across --resume)."""
         arrays, counters = self.replay.state()
         state = {"trainer": "vpg", "variant": self.cfg.variant, "optimizer": self.opt.state_dict(),
-                 "step": self.step, "episode": self.episode, "stats": dict(self.stats),
-                 "recent": [bool(x) for x in self.recent],
-                 "recent_push": [bool(x) for x in self.recent_push], "replay": counters,
-                 "wall_s": self.wall_before if wall is None else wall,
-                 "resumes": self.resumes, "rng": rng_state(self.rng)}
+                 "step": self.step, **self.run_state(wall), "replay": counters,
+                 "rng": rng_state(self.rng)}
         self.checkpoints.commit(self.step, self.nets, state, arrays)
 
     def load_checkpoint(self) -> None:
@@ -257,10 +240,8 @@ class VPGTrainer:
             raise ValueError(f"--resume: checkpoint {ck.path.name} is a {ck['variant']!r} run, "
                              f"not {self.cfg.variant!r}")
         load_optimizer(self.opt, ck["optimizer"], "optimizer")
-        self.step, self.episode = int(ck["step"]), int(ck["episode"])
-        self.stats = {k: int(ck[f"stats.{k}"]) for k in self.stats}
-        self.recent = deque((bool(x) for x in ck["recent"]), maxlen=100)
-        self.recent_push = deque((bool(x) for x in ck["recent_push"]), maxlen=100)
+        self.step = int(ck["step"])
+        self.restore_run(ck)
         self.wall_before, self.resumes = resume_run(ck, self.replay, self.rng)
 
     # ------------------------------------------------------------------ decisions
@@ -338,11 +319,7 @@ class VPGTrainer:
             bar.set_postfix(gs=f"{np.mean(self.recent) if self.recent else 0:.2f}",
                             push=self.stats["pushes"], ep=self.episode, eps=f"{eps:.2f}")
         bar.close()
-        wall = self.wall_before + time.perf_counter() - t0
-        if self.checkpoints.last_step != self.step:
-            self.save_checkpoint(wall=wall)
-        self.writer.close()
-        return self._summary(wall)
+        return self._summary(self.close_run(self.step, t0))
 
     def _act_and_learn(self, hm, q, failed: FailureMemory, eps: float) -> _Step:
         """One action: choose it (ε-greedy over the masked Q maps), step the env, update the
@@ -424,9 +401,8 @@ class VPGTrainer:
         s["episodes_cleared"] += int(info["is_success"])
         w.add_scalar("charts/episode_cleared", float(info["is_success"]), self.step)
         w.add_scalar("charts/episode_actions", info["actions"], self.step)
-        every, last = cfg.checkpoint_every, self.checkpoints.last_step or 0
-        if every and self.step < cfg.steps and self.step // every > last // every:
-            self.save_checkpoint(wall=self.wall_before + time.perf_counter() - t0)
+        if self.step < cfg.steps and self.checkpoint_due(self.step, cfg.checkpoint_every):
+            self.save_checkpoint(wall=self.elapsed(t0))
 
     def _summary(self, wall: float) -> dict:
         s, recent = self.stats, self.recent
