@@ -125,7 +125,7 @@ class _BlockedGrasp:
     def observe(self, info):
         pass
 
-    def decide(self, hm, explore=False):
+    def decide(self, hm, explore=False, reuse=False):
         return {"pixel": np.array([50, 50]), "theta": 0.0, "q": 0.99, "clear": False,
                 "patch": np.zeros((24, 24), np.float32)}
 

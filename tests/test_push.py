@@ -22,7 +22,7 @@ class StubGrasp:
     def observe(self, info):
         pass
 
-    def decide(self, hm, explore=False):
+    def decide(self, hm, explore=False, reuse=False):
         return {"pixel": self.pixel, "theta": self.theta, "q": self.q,
                 "patch": np.zeros((24, 24), np.float32)}
 
@@ -60,7 +60,7 @@ class RankedStubGrasp(StubGrasp):
         super().__init__(proposals[0][1], proposals[0][0])
         self.proposals = [(np.array(p), q) for p, q in proposals]
 
-    def decide(self, hm, explore=False):
+    def decide(self, hm, explore=False, reuse=False):
         r = self.avoid_radius
         for pixel, q in self.proposals:
             if all(np.abs(pixel - np.array(f)).max() > r for f in self.failed):

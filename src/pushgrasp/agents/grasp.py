@@ -77,6 +77,8 @@ class DualBranchGraspPolicy:
         self.rng = np.random.default_rng(0)
         self.failed: list[tuple[int, int]] = []
         self.last_decision: dict | None = None
+        self._memo: dict = {}
+        """Position scores (and clearance maps) of the last heightmap decided on (`decide`)."""
 
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng([int(seed), 11])
@@ -98,10 +100,18 @@ class DualBranchGraspPolicy:
         return mask
 
     @torch.inference_mode()
-    def decide(self, hm: np.ndarray, explore: bool = False) -> dict:
-        """Pixel, θ, angle code, Q and the patch for heightmap hm (metres)."""
+    def decide(self, hm: np.ndarray, explore: bool = False, reuse: bool = False) -> dict:
+        """Pixel, θ, angle code, Q and the patch for heightmap hm (metres).
+
+        reuse: take the position scores and clearance maps computed by the previous call if it
+        saw the same heightmap (the gate's best-response search asks for several proposals on
+        one heightmap with unchanged networks); the decisions are the same either way."""
         hm = check_heightmap(hm, self.cfg.heightmap_size)
-        scores = self.nets.position(normalize_heights(hm)[None, None])[0].numpy()
+        key = hm.tobytes()
+        if not (reuse and self._memo.get("key") == key):
+            self._memo = {"key": key,
+                          "scores": self.nets.position(normalize_heights(hm)[None, None])[0].numpy()}
+        scores = self._memo["scores"]
         mask = self.candidate_mask(hm)
         random_pick = explore and self.rng.uniform() < self.epsilon
         if random_pick:
@@ -163,7 +173,9 @@ class DualBranchGraspPolicy:
         ok = np.flatnonzero(robust.max(axis=0) >= MIN_ROBUSTNESS)
         if len(ok):
             return np.array([rows[ok[0]], cols[ok[0]]], dtype=np.int64), robust[:, ok[0]]
-        maps = clearance.clear_maps(hm, self.cfg)
+        if "maps" not in self._memo:
+            self._memo["maps"] = clearance.clear_maps(hm, self.cfg)
+        maps = self._memo["maps"]
         robust = clearance.robustness(maps) * maps
         has_clear = mask & (robust.max(axis=0) >= MIN_ROBUSTNESS)
         if not has_clear.any():

@@ -149,7 +149,7 @@ class FullSystemPolicy:
         try:
             for _ in range(self.alternatives):
                 self.grasp.failed = saved + offered
-                d = self.grasp.decide(hm)
+                d = self.grasp.decide(hm, reuse=True)
                 pixel = tuple(int(x) for x in d["pixel"])
                 if pixel in offered:  # the mask ran out: nothing new to offer
                     break
