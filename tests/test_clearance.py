@@ -141,7 +141,7 @@ class _BlockedGrasp:
     def acted_on(self, d, keys=("pixel", "theta", "q")):
         self.last_decision = d.summary(keys)
 
-    def decide(self, hm, explore=False, also_avoid=(), radius=None):
+    def decide(self, hm, explore=False, also_avoid=(), radius=None, reuse=False):
         return _decision(self.clear)
 
 

@@ -39,7 +39,7 @@ class StubGrasp:
     def acted_on(self, d, keys=("pixel", "theta", "q")):
         self.last_decision = d.summary(keys)
 
-    def decide(self, hm, explore=False, also_avoid=(), radius=None):
+    def decide(self, hm, explore=False, also_avoid=(), radius=None, reuse=False):
         return decision(self.pixel, self.theta, self.q)
 
 
@@ -77,7 +77,7 @@ class RankedStubGrasp(StubGrasp):
         super().__init__(proposals[0][1], proposals[0][0])
         self.proposals = [(np.array(p), q) for p, q in proposals]
 
-    def decide(self, hm, explore=False, also_avoid=(), radius=None):
+    def decide(self, hm, explore=False, also_avoid=(), radius=None, reuse=False):
         r = self.avoid_radius if radius is None else radius
         for pixel, q in self.proposals:
             if all(np.abs(pixel - np.array(f)).max() > r for f in [*self.failed, *also_avoid]):

@@ -112,6 +112,8 @@ class DualBranchGraspPolicy:
         """Summary of the decision last acted on (GraspDecision.summary)."""
         self.last_full_decision: GraspDecision | None = None
         """The whole decision last acted on (the grasp trainer reads its patch and code)."""
+        self._memo: dict = {}
+        """Position scores (and clearance maps) of the last heightmap decided on (`decide`)."""
 
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng([int(seed), 11])
@@ -148,11 +150,18 @@ class DualBranchGraspPolicy:
 
     @torch.inference_mode()
     def decide(self, hm: np.ndarray, explore: bool = False, also_avoid=(),
-               radius: int | None = None) -> GraspDecision:
+               radius: int | None = None, reuse: bool = False) -> GraspDecision:
         """The grasp for heightmap hm (metres). also_avoid and radius steer the full system's
-        best-response search (candidate_mask) without touching the failure memory."""
+        best-response search (candidate_mask) without touching the failure memory; with reuse,
+        the position scores and clearance maps of the previous call are taken if it saw the
+        same heightmap (the search asks for several proposals on one heightmap with unchanged
+        networks), and the decision is the same either way."""
         hm = check_heightmap(hm, self.cfg.heightmap_size)
-        scores = self.nets.position(normalize_heights(hm)[None, None])[0].numpy()
+        key = hm.tobytes()
+        if not (reuse and self._memo.get("key") == key):
+            scores = self.nets.position(normalize_heights(hm)[None, None])[0].numpy()
+            self._memo = {"key": key, "scores": scores}
+        scores = self._memo["scores"]
         mask = self.candidate_mask(hm, also_avoid, radius)
         random_pick = explore and self.rng.uniform() < self.epsilon
         if random_pick:
@@ -215,7 +224,9 @@ class DualBranchGraspPolicy:
         ok = np.flatnonzero(robust.max(axis=0) >= MIN_ROBUSTNESS)
         if len(ok):
             return np.array([rows[ok[0]], cols[ok[0]]], dtype=np.int64), robust[:, ok[0]]
-        maps = clearance.clear_maps(hm, self.cfg)
+        if "maps" not in self._memo:
+            self._memo["maps"] = clearance.clear_maps(hm, self.cfg)
+        maps = self._memo["maps"]
         robust = clearance.robustness(maps) * maps
         has_clear = mask & (robust.max(axis=0) >= MIN_ROBUSTNESS)
         if not has_clear.any():

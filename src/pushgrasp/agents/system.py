@@ -145,7 +145,8 @@ class FullSystemPolicy:
         else `first`. The grasp agent's failure memory is left as it was."""
         offered = [tuple(int(x) for x in first.pixel)]
         for _ in range(self.alternatives):
-            d = self.grasp.decide(hm, also_avoid=offered, radius=ALTERNATIVE_RADIUS)
+            d = self.grasp.decide(hm, also_avoid=offered, radius=ALTERNATIVE_RADIUS,
+                                  reuse=True)
             pixel = tuple(int(x) for x in d.pixel)
             if pixel in offered:  # the mask ran out: nothing new to offer
                 break
