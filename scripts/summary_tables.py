@@ -1,4 +1,4 @@
-"""The README's summary tables: four rows of each suite's Table 1, read from results/.
+"""The README's summary tables: five rows of each suite's Table 1, read from results/.
 
     python scripts/summary_tables.py            # after scripts/reproduce.sh (or the table commands)
 
@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 SUITES = ("pile", "dense", "packed", "tight", "challenging")
-ROWS = ("full-0.7", "grasp", "vpg", "vpg-grasp-only")
+ROWS = ("full-0.7", "full-0.7-first", "grasp", "vpg", "vpg-grasp-only")
 
 
 def pct(value) -> str:

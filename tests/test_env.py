@@ -6,6 +6,7 @@ from gymnasium.utils.env_checker import check_env
 import pushgrasp  # noqa: F401  (registers the env id)
 from pushgrasp.agents import OraclePolicy, make_action
 from pushgrasp.env import ClutterEnv
+from pushgrasp.geometry import direction_in_pixels
 
 
 def test_check_env_passes():
@@ -91,7 +92,25 @@ def test_render_is_a_colour_top_view():
     image = env.render()
     assert image.shape == (100, 100, 3) and image.dtype == np.uint8
     occupied = env.heightmap > 0.005
-    assert np.abs(image[occupied].astype(int) - image[~occupied].mean(0)).sum() > 0
+    table = np.median(image[~occupied], axis=0)
+    differs = np.abs(image.astype(int) - table).sum(axis=-1) > 30
+    assert occupied.sum() >= 20  # two blocks of ≥ 2 cm cover ≥ 2 × 16 pixels
+    assert differs[occupied].mean() > 0.9 and differs[~occupied].mean() < 0.01
+
+
+def test_render_draws_the_executed_grasp_at_its_pixel_and_yaw():
+    from pushgrasp.sim.drawing import GRIPPER_RGB
+
+    env = ClutterEnv(num_objects=1, render_mode="rgb_array")
+    env.reset(seed=1)
+    env.step(make_action(0, (40, 60), 0.0))  # closing axis along world x
+    drawn = np.all(env.render() == GRIPPER_RGB, axis=-1)
+    rows, cols = np.nonzero(drawn)
+    assert drawn.sum() >= 8
+    assert abs(rows.mean() - 40) <= 1 and abs(cols.mean() - 60) <= 1  # centred on the pixel
+    half_gap = env.sim_cfg.gripper.max_opening / 2 / env.sim_cfg.pixel_size
+    along = np.abs(np.column_stack([rows - 40, cols - 60]) @ direction_in_pixels(0.0))
+    assert along.min() >= half_gap - 1  # both fingers outside the opening, on the closing axis
 
 
 def test_reset_refuses_an_unknown_option_key_naming_it():

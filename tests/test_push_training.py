@@ -44,4 +44,8 @@ def test_run_push_rl_writes_weights_card_and_curve(tmp_path):
                        progress=False)
     assert out.is_file() and (tmp_path / "grasp_for_push.safetensors").is_file()
     assert json.loads(out.with_suffix(".json").read_text())["steps"] == card["steps"] >= 2
-    assert (tmp_path / "run" / "push_curve.png").stat().st_size > 0
+    from PIL import Image
+
+    with Image.open(tmp_path / "run" / "push_curve.png") as curve:
+        picture = np.asarray(curve.convert("RGB"))
+    assert picture.shape[0] >= 200 and picture.shape[1] >= 300 and picture.std() > 10

@@ -3,6 +3,7 @@ demo/explain --scene/--family, and bad scene files refused before any episode ru
 
 import json
 
+import numpy as np
 import pytest
 
 from pushgrasp import scenes
@@ -199,7 +200,11 @@ def test_demo_places_the_given_scene_and_explain_draws_a_family(two_scenes, tmp_
     assert data["per_episode"][0]["objects"] == 2 and data["per_scene"]["two"]["episodes"] == 1
     assert main(["explain", "--policy", "oracle", "--family", "packed", "--objects", "3",
                  "--steps", "1", "--out", str(tmp_path / "x.png")]) == 0
-    assert (tmp_path / "x.png").stat().st_size > 0
+    from PIL import Image
+
+    with Image.open(tmp_path / "x.png") as picture:  # colour view, position branch, heightmap
+        image = np.asarray(picture.convert("RGB"))
+    assert image.shape[1] > 2 * image.shape[0] and image.std() > 10
     assert main(["explain", "--policy", "oracle", "--scene", "stack_2", "--steps", "1",
                  "--out", str(tmp_path / "y.png")]) == 0
     assert "steps 1" in capsys.readouterr().out
