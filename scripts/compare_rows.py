@@ -3,7 +3,7 @@
 a suite with the code as it is, and compare their per-episode records with the saved rows.
 
     scripts/compare_rows.py --suite pile --episodes 20 [--rows results/table-pile/rows]
-        [--workers 2]
+        [--workers 2] [--table-rows grasp,full-0.7]
 
 Compared per episode: grasps, successes, pushes, actions, picked, cleared, lost, end reason
 (timings are left out). Prints one line per row and exits 1 if any episode differs.
@@ -33,13 +33,16 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--rows", help="saved rows folder (default results/table-SUITE/rows)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--table-rows", help="Table 1 row keys to rerun (default: every saved row)")
     args = ap.parse_args()
     saved = Path(args.rows or f"results/table-{args.suite}/rows")
+    keys = args.table_rows or ",".join(sorted(f.stem for f in saved.glob("*.json")))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "table"
         subprocess.run([sys.executable, "-m", "pushgrasp.cli", "table", "--suite", args.suite,
                         "--episodes", str(args.episodes), "--workers", str(args.workers),
-                        "--out", str(out), "--quiet"], check=True, stdout=subprocess.DEVNULL)
+                        "--rows", keys, "--out", str(out), "--quiet"],
+                       check=True, stdout=subprocess.DEVNULL)
         changed = 0
         for new in sorted((out / "rows").glob("*.json")):
             old = saved / new.name
