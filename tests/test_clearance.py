@@ -220,3 +220,30 @@ def test_exploring_through_the_check_makes_greedy_grasps_clear_and_random_ones_f
     assert paper.decide(hm, explore=True).clear is None  # explores as the paper's agent
     wild = DualBranchGraspPolicy(nets=GraspNets(), epsilon=1.0, explore_clearance=True)
     assert wild.decide(hm, explore=True).clear is None  # ε-random picks stay unchecked
+
+
+def test_reused_scores_give_the_same_proposals_as_a_fresh_agent():
+    """The best-response search reuses one heightmap's position scores and clearance maps; every
+    proposal must equal the one a fresh agent makes from scratch."""
+    import torch
+
+    env = ClutterEnv(sim=SimConfig(num_objects=12, scene_family="packed"))
+    obs, _ = env.reset(seed=3)
+    hm = obs["heightmap"]
+    torch.manual_seed(0)
+    nets = GraspNets()
+    searching, fresh = DualBranchGraspPolicy(nets=nets), DualBranchGraspPolicy(nets=nets)
+    offered = [tuple(int(x) for x in searching.decide(hm).pixel)]
+    for _ in range(4):
+        a = searching.decide(hm, also_avoid=offered, radius=4, reuse=True)
+        fresh._memo = {}
+        b = fresh.decide(hm, also_avoid=offered, radius=4)
+        assert np.array_equal(a.pixel, b.pixel) and a.theta == b.theta and a.q == b.q
+        assert a.clear == b.clear
+        offered.append(tuple(int(x) for x in a.pixel))
+    assert len(set(offered)) == len(offered)  # each proposal is a new pixel
+    other = np.array(hm, copy=True)
+    other[40:50, 40:50] += 0.02  # another heightmap: the memo is not used for it
+    c = searching.decide(other, reuse=True)
+    fresh._memo = {}
+    assert np.array_equal(c.pixel, fresh.decide(other).pixel)
