@@ -27,7 +27,8 @@ if [[ "${SHIP:-1}" == 1 ]]; then
 fi
 
 # The camera path's agents (grasp-camera, full-camera): the same pipeline on the noisy simulated
-# depth camera, shipped under the -camera names (CAMERA=0 to skip; ≈ 21 min here).
+# depth camera, shipped under the -camera names (CAMERA=0 to skip; ≈ 31 min here with other jobs
+# sharing the cores).
 if [[ "${CAMERA:-1}" == 1 ]]; then
   COUT=${COUT:-runs/pipeline-camera}
   "$PY" -m pushgrasp.cli pipeline --out-dir "$COUT" --data "$COUT/oracle.npz" --episodes 150 \

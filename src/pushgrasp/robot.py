@@ -113,12 +113,13 @@ def _num(v):
     return None if v is None else float(v)
 
 
-CAMERA_POLICY = "full"
-"""The default of the camera path (load_policy, pushgrasp act): the full system retrained at the
-real-gripper physics. The camera-trained ``full-camera`` was trained at the earlier finger
-friction of 1.5 and not retrained since; on the noisy simulated camera at today's physics it
-grasped at 58.8% (packed) and 68.1% (pile) against the full system's 74.2% and 91.2% (20 test
-episodes each, docs/robots.md), so the camera path uses the full system until it is retrained."""
+CAMERA_POLICY = "full-camera"
+"""The default of the camera path (load_policy, pushgrasp act): the full system trained on the
+noisy simulated depth camera under randomised physics (run v6cam). The rule, set before any
+test: the exact-map agents lost more than 3 points of grasp success on the noisy camera (pile
+95.7% → 91.2%, packed 93.5% → 74.2%), so the camera path ships agents trained with it. On the
+noisy camera they grasp at 93.1% on packed scenes (against 74.2%) and 88.1% on piles (against
+91.2%), 20 test episodes each (docs/robots.md)."""
 
 
 def load_policy(name: str = CAMERA_POLICY, threshold: float | None = DEFAULT_THRESHOLD,
