@@ -16,7 +16,7 @@ LAYERS = [
     {"views"},
     {"env"},
     {"agents", "eval.viz", "eval.benchmark"},
-    {"episode", "robot", "wrappers"},
+    {"episode", "robot", "wrappers", "client", "server"},
     {"executors"},
     {"eval.evaluate"},
     {"train", "baselines"},

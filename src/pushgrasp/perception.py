@@ -148,38 +148,48 @@ def _load_json(path, what: str) -> dict:
 
 def load_intrinsics(path):
     """K.json: {"fx", "fy", "cx", "cy", "width", "height"} in pixels → Intrinsics."""
+    return parse_intrinsics(_load_json(path, "intrinsics"), f"intrinsics file {str(path)!r}")
+
+
+def parse_intrinsics(k, where: str = "intrinsics"):
+    """K.json's object (already parsed) → Intrinsics, or ValueError starting with `where`."""
     from pushgrasp.sim.rgbd_camera import Intrinsics
 
-    k = _load_json(path, "intrinsics")
+    if not isinstance(k, dict):
+        raise ValueError(f"{where} must be a JSON object")
     values = {}
     for key in ("fx", "fy", "cx", "cy", "width", "height"):
         if key not in k:
-            raise ValueError(f"intrinsics file {str(path)!r}: missing field {key!r}")
+            raise ValueError(f"{where}: missing field {key!r}")
         v = k[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-            raise ValueError(f"intrinsics file {str(path)!r}: {key} must be a finite number")
+            raise ValueError(f"{where}: {key} must be a finite number")
         values[key] = v
     for key in ("fx", "fy", "width", "height"):
         if values[key] <= 0:
-            raise ValueError(f"intrinsics file {str(path)!r}: {key} must be positive")
+            raise ValueError(f"{where}: {key} must be positive")
     for key in ("width", "height"):
         if int(values[key]) != values[key]:
-            raise ValueError(f"intrinsics file {str(path)!r}: {key} must be an integer")
+            raise ValueError(f"{where}: {key} must be an integer")
         values[key] = int(values[key])
     return Intrinsics(**values)
 
 
 def load_pose(path) -> np.ndarray:
     """T.json: {"camera_to_world": 4 × 4} (OpenCV camera axes, workspace frame) → array."""
-    data = _load_json(path, "camera pose")
+    return parse_pose(_load_json(path, "camera pose"), f"camera pose file {str(path)!r}")
+
+
+def parse_pose(data, where: str = "camera pose") -> np.ndarray:
+    """T.json's object (already parsed) → 4 × 4 array, or ValueError starting with `where`."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where} must be a JSON object")
     if "camera_to_world" not in data:
-        raise ValueError(f"camera pose file {str(path)!r}: missing field 'camera_to_world'")
+        raise ValueError(f"{where}: missing field 'camera_to_world'")
     try:
         t = np.asarray(data["camera_to_world"], dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"camera pose file {str(path)!r}: camera_to_world must be a 4 × 4 "
-                         f"matrix of numbers") from None
+        raise ValueError(f"{where}: camera_to_world must be a 4 × 4 matrix of numbers") from None
     if t.shape != (4, 4):
-        raise ValueError(f"camera pose file {str(path)!r}: camera_to_world must be 4 × 4, got "
-                         f"shape {t.shape}")
+        raise ValueError(f"{where}: camera_to_world must be 4 × 4, got shape {t.shape}")
     return t

@@ -7,9 +7,9 @@ Results are strict JSON written atomically; multi-file outputs (demo, sweep, tab
 render-depth) appear as a unit or not at all.
 
 The commands live in this package by job: evaluate.py (demo, evaluate, sweep, explain, curves),
-camera.py (act, render-depth), simulator.py (scenes, benchmark), train.py (collect, pretrain,
-train grasp|push, pipeline), baselines.py (train-vpg, table, latency); common.py holds what
-they share. ``pushgrasp`` and ``python -m pushgrasp.cli`` both run `main`.
+camera.py (act, render-depth), serve.py (serve), simulator.py (scenes, benchmark), train.py
+(collect, pretrain, train grasp|push, pipeline), baselines.py (train-vpg, table, latency);
+common.py holds what they share. ``pushgrasp`` and ``python -m pushgrasp.cli`` both run `main`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from __future__ import annotations
 import shlex
 import sys
 
-from pushgrasp.cli import baselines, camera, evaluate, simulator, train
+from pushgrasp.cli import baselines, camera, evaluate, serve, simulator, train
 from pushgrasp.cli.common import (  # noqa: F401  (re-exported: pushgrasp.cli._parse_sim, ...)
     _check_objects,
     _env_kwargs,
@@ -31,7 +31,7 @@ from pushgrasp.cli.common import (  # noqa: F401  (re-exported: pushgrasp.cli._p
 from pushgrasp.config import ConfigError
 from pushgrasp.executors import ExecutorError
 
-COMMAND_MODULES = (evaluate, camera, simulator, train, baselines)
+COMMAND_MODULES = (evaluate, camera, serve, simulator, train, baselines)
 """Modules with an add_commands(subparsers) function, in the order `--help` lists them."""
 
 ALIASES = {"vpg-train": "train-vpg"}
