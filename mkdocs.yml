@@ -11,6 +11,7 @@ nav:
   - The simulator: simulator.md
   - Metrics: metrics.md
   - On your own robot: robots.md
+  - Serving the policy: serve.md
   - The environment in your code: environment.md
   - Operations: operations.md
   - Design and layout: design.md
