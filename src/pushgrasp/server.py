@@ -321,26 +321,30 @@ async def read_body(receive, max_body: int, timeout: float, content_length) -> b
             return b"".join(chunks)
 
 
+def _error(status: int, message: str):
+    from fastapi.responses import JSONResponse
+
+    headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
+    return JSONResponse({"error": message}, status_code=status, headers=headers)
+
+
 def build_app(service: PolicyService, token: str, max_body: int = DEFAULT_MAX_BODY,
-              timeout: float = DEFAULT_TIMEOUT):
+              timeout: float = DEFAULT_TIMEOUT) -> "Guard":
     """The ASGI application: FastAPI routes behind a guard that authenticates, limits and
     reads the body, and counts every answer (metrics)."""
-    from fastapi import FastAPI, Request
-    from fastapi.responses import JSONResponse, PlainTextResponse
-    from starlette.concurrency import run_in_threadpool
+    from fastapi import FastAPI
 
-    metrics = Metrics()
-    state = {"ready": True}
     app = FastAPI(title="pushgrasp policy server", docs_url=None, redoc_url=None,
                   openapi_url=None)
-    app.state.service, app.state.metrics, app.state.ready = service, metrics, state
+    guard = Guard(app, token, max_body, timeout)
+    _add_routes(app, service, guard)
+    return guard
 
-    def error(status: int, message: str) -> JSONResponse:
-        headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
-        return JSONResponse({"error": message}, status_code=status, headers=headers)
 
-    async def body_json(request: Request) -> dict:
-        return parse_json(await request.body())
+def _add_routes(app, service: PolicyService, guard: "Guard") -> None:
+    from fastapi import Request
+    from fastapi.responses import JSONResponse, PlainTextResponse
+    from starlette.concurrency import run_in_threadpool
 
     @app.get("/healthz")
     async def healthz():
@@ -348,15 +352,15 @@ def build_app(service: PolicyService, token: str, max_body: int = DEFAULT_MAX_BO
 
     @app.get("/readyz")
     async def readyz():
-        if not state["ready"]:
-            return error(503, "shutting down")
+        if not guard.state["ready"]:
+            return _error(503, "shutting down")
         return {"status": "ready", "policy": service.policy_name,
                 "sessions": len(service.sessions)}
 
     @app.get("/metrics")
     async def metrics_text():
-        metrics.sessions = len(service.sessions)
-        return PlainTextResponse(metrics.text(), media_type="text/plain; version=0.0.4")
+        guard.metrics.sessions = len(service.sessions)
+        return PlainTextResponse(guard.metrics.text(), media_type="text/plain; version=0.0.4")
 
     @app.post("/v1/sessions")
     async def new_session():
@@ -365,12 +369,12 @@ def build_app(service: PolicyService, token: str, max_body: int = DEFAULT_MAX_BO
 
     @app.post("/v1/sessions/{sid}/act")
     async def act(sid: str, request: Request):
-        data = await body_json(request)
+        data = parse_json(await request.body())
         return await run_in_threadpool(service.act, sid, data)
 
     @app.post("/v1/sessions/{sid}/report")
     async def report(sid: str, request: Request):
-        data = await body_json(request)
+        data = parse_json(await request.body())
         await run_in_threadpool(service.report, sid, data)
         return {"ok": True}
 
@@ -381,20 +385,29 @@ def build_app(service: PolicyService, token: str, max_body: int = DEFAULT_MAX_BO
 
     @app.exception_handler(BadRequest)
     async def bad_request(request, err: BadRequest):
-        return error(err.status, err.message)
+        return _error(err.status, err.message)
 
     @app.exception_handler(404)
     async def not_found(request, err):
-        return error(404, f"no endpoint {request.method} {request.url.path[:80]}")
+        return _error(404, f"no endpoint {request.method} {request.url.path[:80]}")
 
     @app.exception_handler(405)
     async def not_allowed(request, err):
-        return error(405, f"{request.method} is not allowed on {request.url.path[:80]}")
+        return _error(405, f"{request.method} is not allowed on {request.url.path[:80]}")
 
-    async def guarded(scope, receive, send):
-        """Authenticate, then read the body under the limits before FastAPI sees it."""
+
+class Guard:
+    """ASGI wrapper of the FastAPI app: checks the bearer token (all but /healthz), reads the
+    whole body under max_body and the deadline before the app runs, and counts every answer."""
+
+    def __init__(self, app, token: str, max_body: int, timeout: float):
+        self.app, self.token, self.max_body, self.timeout = app, token, max_body, timeout
+        self.metrics = Metrics()
+        self.state = {"ready": True}
+
+    async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
-            return await app(scope, receive, send)
+            return await self.app(scope, receive, send)
         start = time.perf_counter()
         status_box = [500]
 
@@ -404,46 +417,39 @@ def build_app(service: PolicyService, token: str, max_body: int = DEFAULT_MAX_BO
             await send(message)
 
         try:
-            response = await _guard(scope, receive)
-            if response is None:
-                body = scope.pop("_pushgrasp_body")
+            body, response = await self._check(scope, receive)
+            if response is not None:
+                return await response(scope, receive, counting_send)
 
-                async def replay():
-                    nonlocal body
-                    if body is None:
-                        return await receive()
-                    chunk, body = body, None
-                    return {"type": "http.request", "body": chunk, "more_body": False}
+            async def replay():
+                nonlocal body
+                if body is None:
+                    return await receive()  # after the body: wait for a disconnect
+                chunk, body = body, None
+                return {"type": "http.request", "body": chunk, "more_body": False}
 
-                await app(scope, replay, counting_send)
-            else:
-                await response(scope, receive, counting_send)
+            await self.app(scope, replay, counting_send)
         finally:
-            metrics.observe(scope.get("method", "?"), endpoint_label(scope.get("path", "")),
-                            status_box[0], time.perf_counter() - start)
+            self.metrics.observe(scope.get("method", "?"), endpoint_label(scope.get("path", "")),
+                                 status_box[0], time.perf_counter() - start)
 
-    async def _guard(scope, receive):
+    async def _check(self, scope, receive):
+        """(body, None), or (None, the refusal)."""
         headers = {k.decode("latin-1").lower(): v.decode("latin-1")
                    for k, v in scope.get("headers", [])}
         if scope.get("path") != "/healthz" and not _token_ok(headers.get("authorization"),
-                                                              token):
-            return error(401, "missing or wrong bearer token (Authorization: Bearer <token>)")
+                                                              self.token):
+            return None, _error(401, "missing or wrong bearer token (Authorization: Bearer "
+                                     "<token>)")
         length = headers.get("content-length")
         try:
             length = int(length) if length is not None else None
         except ValueError:
-            return error(400, "Content-Length is not a number")
+            return None, _error(400, "Content-Length is not a number")
         try:
-            body = await read_body(receive, max_body, timeout, length)
+            return await read_body(receive, self.max_body, self.timeout, length), None
         except BadRequest as err:
-            return error(err.status, err.message)
-        scope["_pushgrasp_body"] = body
-        return None
-
-    guarded.app = app
-    guarded.state = state
-    guarded.metrics = metrics
-    return guarded
+            return None, _error(err.status, err.message)
 
 
 def is_loopback(host: str) -> bool:
@@ -465,5 +471,5 @@ def finite_positive(value, flag: str) -> float:
     return float(value)
 
 
-__all__ = ["BadRequest", "PolicyService", "build_app", "decode_array", "encode_array",
+__all__ = ["BadRequest", "Guard", "PolicyService", "build_app", "decode_array", "encode_array",
            "session_copy"]

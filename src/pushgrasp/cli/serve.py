@@ -49,6 +49,8 @@ def check_options(args) -> tuple:
     if args.max_body <= 0:
         raise ConfigError(f"--max-body must be a positive number of bytes, got {args.max_body}")
     finite_positive(args.timeout, "--timeout")
+    if args.threads < 1:
+        raise ConfigError(f"--threads must be ≥ 1, got {args.threads}")
     workspace = tuple(_parse_floats(args.workspace, "--workspace"))
     if len(workspace) != 4:
         raise ConfigError(f"--workspace takes XMIN,XMAX,YMIN,YMAX, got {args.workspace!r}")
@@ -61,11 +63,27 @@ def check_options(args) -> tuple:
     return workspace
 
 
+def listen(host: str, port: int):
+    """A listening socket on host:port (port 0: any free one), or ConfigError."""
+    import socket
+
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as err:
+        sock.close()
+        raise ConfigError(f"cannot listen on {host}:{port}: {err.strerror}") from None
+    sock.listen(128)
+    return sock
+
+
 def cmd_serve(args) -> int:
     """Load the policy once and answer decisions over HTTP until SIGTERM / Ctrl-C."""
     import signal
-    import socket
 
+    import torch
     import uvicorn
 
     from pushgrasp.agents.registry import spec
@@ -73,26 +91,14 @@ def cmd_serve(args) -> int:
     from pushgrasp.server import PolicyService, build_app
 
     workspace = check_options(args)
-    if args.threads < 1:
-        raise ConfigError(f"--threads must be ≥ 1, got {args.threads}")
     token = read_token(args.token_file) if args.token_file else None
     kwargs = _policy_kwargs(args)
     if "threshold" in kwargs:
         spec(args.policy).check({"threshold": kwargs["threshold"]})
     threshold = kwargs.pop("threshold", DEFAULT_THRESHOLD)
-    import torch
-
     torch.set_num_threads(args.threads)
     template = load_policy(args.policy, threshold=threshold, workspace=workspace, **kwargs)
-    family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    try:
-        sock.bind((args.host, args.port))
-    except OSError as err:
-        sock.close()
-        raise ConfigError(f"cannot listen on {args.host}:{args.port}: {err.strerror}") from None
-    sock.listen(128)
+    sock = listen(args.host, args.port)
     generated = None
     if token is None:
         token, generated = new_token_file()
