@@ -60,7 +60,7 @@ def server():
     template = load_policy("full")
     service = PolicyService(template, "full")
     app = build_app(service, TOKEN, max_body=MAX_BODY, timeout=TIMEOUT)
-    sock = socket.socket()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM, socket.IPPROTO_TCP)  # NODELAY
     sock.bind(("127.0.0.1", 0))
     sock.listen(64)
     port = sock.getsockname()[1]

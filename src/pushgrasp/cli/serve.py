@@ -68,7 +68,9 @@ def listen(host: str, port: int):
     import socket
 
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
+    # proto IPPROTO_TCP, not 0: asyncio sets TCP_NODELAY only on sockets that say TCP, and
+    # without it each answer waits ~40 ms for the client's delayed ACK (Nagle)
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         sock.bind((host, port))
@@ -81,6 +83,7 @@ def listen(host: str, port: int):
 
 def cmd_serve(args) -> int:
     """Load the policy once and answer decisions over HTTP until SIGTERM / Ctrl-C."""
+    workspace = check_options(args)  # before any import it checks for
     import signal
 
     import torch
@@ -90,7 +93,6 @@ def cmd_serve(args) -> int:
     from pushgrasp.robot import load_policy
     from pushgrasp.server import PolicyService, build_app
 
-    workspace = check_options(args)
     token = read_token(args.token_file) if args.token_file else None
     kwargs = _policy_kwargs(args)
     if "threshold" in kwargs:
