@@ -367,3 +367,15 @@ def test_the_wire_format_is_little_endian_c_order():
     wire = encode_array(a)
     assert wire["dtype"] == "uint16" and wire["shape"] == [2, 3]
     assert base64.b64decode(wire["data"]) == bytes([0, 0, 1, 0, 2, 0, 3, 0, 4, 0, 5, 0])
+
+
+def test_the_listening_socket_says_tcp_so_answers_are_not_held_back_by_nagle():
+    """asyncio sets TCP_NODELAY only on IPPROTO_TCP sockets; without it each answer waited
+    ~40 ms for the client's delayed ACK."""
+    from pushgrasp.cli.serve import listen
+
+    sock = listen("127.0.0.1", 0)
+    try:
+        assert sock.proto == socket.IPPROTO_TCP
+    finally:
+        sock.close()
