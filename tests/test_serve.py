@@ -379,3 +379,15 @@ def test_the_listening_socket_says_tcp_so_answers_are_not_held_back_by_nagle():
         assert sock.proto == socket.IPPROTO_TCP
     finally:
         sock.close()
+
+
+def test_a_bug_is_a_500_with_one_line_and_the_server_goes_on(server, client, monkeypatch):
+    def broken(*args):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(server["service"], "act", broken)
+    with pytest.raises(ServerError) as err:
+        client.decide(heightmap=np.zeros((100, 100), np.float32))
+    assert err.value.status == 500 and "RuntimeError" in err.value.message
+    monkeypatch.undo()
+    _still_answers(client)

@@ -194,6 +194,7 @@ _ENDPOINTS = (
     (re.compile(r"^/v1/sessions/[^/]+$"), "/v1/sessions/{id}"),
 )
 _FIXED = {"/healthz", "/readyz", "/metrics", "/v1/sessions"}
+_METHODS = {"GET", "POST", "DELETE", "PUT", "PATCH", "HEAD", "OPTIONS"}
 
 
 def endpoint_label(path: str) -> str:
@@ -391,6 +392,10 @@ def _add_routes(app, service: PolicyService, guard: "Guard") -> None:
     async def not_found(request, err):
         return _error(404, f"no endpoint {request.method} {request.url.path[:80]}")
 
+    @app.exception_handler(Exception)
+    async def internal(request, err):  # a bug, not bad input: logged by uvicorn, answered 500
+        return _error(500, f"internal error ({type(err).__name__}); the server goes on")
+
     @app.exception_handler(405)
     async def not_allowed(request, err):
         return _error(405, f"{request.method} is not allowed on {request.url.path[:80]}")
@@ -430,8 +435,10 @@ class Guard:
 
             await self.app(scope, replay, counting_send)
         finally:
-            self.metrics.observe(scope.get("method", "?"), endpoint_label(scope.get("path", "")),
-                                 status_box[0], time.perf_counter() - start)
+            method = scope.get("method", "")
+            self.metrics.observe(method if method in _METHODS else "other",
+                                 endpoint_label(scope.get("path", "")), status_box[0],
+                                 time.perf_counter() - start)
 
     async def _check(self, scope, receive):
         """(body, None), or (None, the refusal)."""
