@@ -38,7 +38,9 @@ MAX_SIDE = 8192
 DTYPES = {"uint16": np.dtype("<u2"), "float32": np.dtype("<f4"), "float64": np.dtype("<f8")}
 """Array dtypes of the wire format, little-endian; depth in uint16 is millimetres (as the
 16-bit PNGs of `pushgrasp act`), in floats metres; heightmaps are floats (metres)."""
-LATENCY_BUCKETS = (0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0)
+LATENCY_BUCKETS_MS = (1, 2.5, 5, 10, 25, 50, 100, 250, 500, 1000, 2500, 5000, 10000)
+"""The latency histogram's upper bounds in milliseconds (exported in seconds)."""
+LATENCY_BUCKETS = tuple(ms / 1000 for ms in LATENCY_BUCKETS_MS)
 
 
 class BadRequest(Exception):
