@@ -55,10 +55,10 @@ def _example():
 
 @pytest.fixture(scope="module")
 def server():
-    from pushgrasp.robot import load_policy
+    from pushgrasp.robot import CAMERA_POLICY, load_policy
 
-    template = load_policy("full")
-    service = PolicyService(template, "full")
+    template = load_policy(CAMERA_POLICY)  # the camera path's default, as `pushgrasp act`'s
+    service = PolicyService(template, CAMERA_POLICY)
     app = build_app(service, TOKEN, max_body=MAX_BODY, timeout=TIMEOUT)
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM, socket.IPPROTO_TCP)  # NODELAY
     sock.bind(("127.0.0.1", 0))
