@@ -21,7 +21,7 @@ import torch
 
 from pushgrasp.agents import registry
 from pushgrasp.agents.base import make_action
-from pushgrasp.agents.system import ALTERNATIVE_RADIUS, keep_on_table, push_start
+from pushgrasp.agents.system import further_proposals, keep_on_table, passes_gate, push_start
 from pushgrasp.config import DEFAULT_THRESHOLD, VALIDATION_SEED_START, SimConfig
 from pushgrasp.env import ClutterEnv
 
@@ -30,15 +30,8 @@ CANDIDATES = 12
 
 def passing_proposals(grasp, hm) -> int:
     """Distinct proposals of the grasp agent that pass the gate on heightmap hm."""
-    offered, passed = [], 0
-    for _ in range(CANDIDATES):
-        d = grasp.decide(hm, also_avoid=offered, radius=ALTERNATIVE_RADIUS, reuse=True)
-        pixel = tuple(int(x) for x in d.pixel)
-        if pixel in offered:
-            break
-        offered.append(pixel)
-        passed += d.q >= DEFAULT_THRESHOLD and d.clear is not False
-    return passed
+    return sum(passes_gate(d, DEFAULT_THRESHOLD)
+               for d in further_proposals(grasp, hm, [], CANDIDATES))
 
 
 def teacher_push(env, obs, info, pixel, grasp, directions: int):

@@ -232,12 +232,11 @@ def test_reused_scores_give_the_same_proposals_as_a_fresh_agent():
     hm = obs["heightmap"]
     torch.manual_seed(0)
     nets = GraspNets()
-    searching, fresh = DualBranchGraspPolicy(nets=nets), DualBranchGraspPolicy(nets=nets)
+    searching = DualBranchGraspPolicy(nets=nets)
     offered = [tuple(int(x) for x in searching.decide(hm).pixel)]
     for _ in range(4):
         a = searching.decide(hm, also_avoid=offered, radius=4, reuse=True)
-        fresh._memo = {}
-        b = fresh.decide(hm, also_avoid=offered, radius=4)
+        b = DualBranchGraspPolicy(nets=nets).decide(hm, also_avoid=offered, radius=4)
         assert np.array_equal(a.pixel, b.pixel) and a.theta == b.theta and a.q == b.q
         assert a.clear == b.clear
         offered.append(tuple(int(x) for x in a.pixel))
@@ -245,5 +244,4 @@ def test_reused_scores_give_the_same_proposals_as_a_fresh_agent():
     other = np.array(hm, copy=True)
     other[40:50, 40:50] += 0.02  # another heightmap: the memo is not used for it
     c = searching.decide(other, reuse=True)
-    fresh._memo = {}
-    assert np.array_equal(c.pixel, fresh.decide(other).pixel)
+    assert np.array_equal(c.pixel, DualBranchGraspPolicy(nets=nets).decide(other).pixel)

@@ -67,6 +67,24 @@ EDGE_MARGIN = 0.04
 """Metres: a pushed block's centre should end at least this far inside the workspace edge."""
 
 
+def passes_gate(d: GraspDecision, threshold: float) -> bool:
+    """The gate grasps d: its critic's Q reaches τ and its fingers are not blocked."""
+    return d.q >= threshold and d.clear is not False
+
+
+def further_proposals(grasp, hm: np.ndarray, offered: list, limit: int):
+    """Yield up to `limit` further grasp proposals on hm, each the position branch's best pixel
+    outside ALTERNATIVE_RADIUS of the pixels in `offered` (extended as they are yielded); stops
+    early when the mask has nothing new to offer. The grasp agent's failure memory is untouched."""
+    for _ in range(limit):
+        d = grasp.decide(hm, also_avoid=offered, radius=ALTERNATIVE_RADIUS, reuse=True)
+        pixel = tuple(int(x) for x in d.pixel)
+        if pixel in offered:
+            return
+        offered.append(pixel)
+        yield d
+
+
 def keep_on_table(pixel, phi: float, cfg) -> float:
     """φ, or the nearest direction (15° steps) whose push keeps the block on the workspace."""
     from pushgrasp.geometry import pixel_to_world, wrap_angle
@@ -144,15 +162,9 @@ class FullSystemPolicy:
         of those already offered, with its own θ, clearance and Q) whose grasp passes the gate;
         else `first`. The grasp agent's failure memory is left as it was."""
         offered = [tuple(int(x) for x in first.pixel)]
-        for _ in range(self.alternatives):
-            d = self.grasp.decide(hm, also_avoid=offered, radius=ALTERNATIVE_RADIUS,
-                                  reuse=True)
-            pixel = tuple(int(x) for x in d.pixel)
-            if pixel in offered:  # the mask ran out: nothing new to offer
-                break
-            if d.q >= self.threshold and d.clear is not False:
-                return dataclasses.replace(d, alternative=len(offered))
-            offered.append(pixel)
+        for d in further_proposals(self.grasp, hm, offered, self.alternatives):
+            if passes_gate(d, self.threshold):
+                return dataclasses.replace(d, alternative=len(offered) - 1)
         return first
 
     def act(self, obs: dict, info: dict, explore: bool = False) -> dict:
@@ -168,16 +180,15 @@ class FullSystemPolicy:
             else:
                 self.grasp.remember_failure(self.last_decision["pixel"])
         d = self.grasp.decide(hm, explore=explore)
-        if self.alternatives and not explore and (d.q < self.threshold or d.clear is False):
+        if self.alternatives and not explore and not passes_gate(d, self.threshold):
             d = self._best_response(hm, d)
         self.grasp.acted_on(d)
         decision = {"pixel": d.pixel, "theta": d.theta, "q": d.q,
                     "tau": self.threshold, "patch": d.patch,
                     "alternative": d.alternative}
         forced = self._pushes_in_row >= self.max_consecutive_pushes
-        blocked = d.clear is False
         decision["clear"] = d.clear
-        if (d.q >= self.threshold and not blocked) or forced:
+        if passes_gate(d, self.threshold) or forced:
             self._pushes_in_row = 0
             decision.update(choice="grasp", phi=None, forced=forced)
             action = make_action(0, d.pixel, d.theta)

@@ -97,6 +97,14 @@ def retime_gif(path: str, fps: float = ANIMATION_FPS) -> str:
     return path
 
 
+def save_figure(fig, path) -> str:
+    """Write fig to path (its folder made if missing), close it, and return the path."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return str(path)
+
+
 def save_summary(first: np.ndarray, last: np.ndarray, text: str, path: str) -> str:
     """Before/after picture of an episode with its metrics."""
     fig, axes = plt.subplots(1, 2, figsize=(7, 3.9), dpi=100)
@@ -104,10 +112,7 @@ def save_summary(first: np.ndarray, last: np.ndarray, text: str, path: str) -> s
         ax.imshow(img), ax.set_title(title), ax.set_xticks([]), ax.set_yticks([])
     fig.suptitle(text, fontsize=9)
     fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def family_strip(family: str, seeds: list[int], path: str) -> str:
@@ -143,9 +148,7 @@ def decision_picture(heightmap: np.ndarray, decision, cfg: SimConfig, path: str)
                 tau=decision.threshold)
     ax.set_xticks([]), ax.set_yticks([])
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)
 
 
 def plot_push_curve(history: list[dict], path: str, window: int = 20) -> str:
@@ -170,10 +173,7 @@ def plot_push_curve(history: list[dict], path: str, window: int = 20) -> str:
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title("grasp success while the push agent trains")
     fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def decision_figure(rows: list[dict], cfg: SimConfig, path: str, title: str = "") -> str:
@@ -196,10 +196,7 @@ def decision_figure(rows: list[dict], cfg: SimConfig, path: str, title: str = ""
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_sweep(rows: list[dict], path: str) -> str:
@@ -220,10 +217,7 @@ def plot_sweep(rows: list[dict], path: str) -> str:
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=8, loc="lower left")
     ax.set_title("push threshold trade-off")
     fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def read_scalars(run_dir: str, tag: str) -> tuple[np.ndarray, np.ndarray]:
@@ -276,7 +270,4 @@ def plot_learning_curves(evaluations: dict[str, dict], rl_run: str | None, path:
     axes[1].set_xlabel("grasp attempts during RL"), axes[1].set_ylabel("rolling grasp success")
     axes[1].set_ylim(0, 1.05), axes[1].set_title("(b) grasp RL (100-grasp window, exploring)")
     fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
