@@ -306,6 +306,13 @@ class SimConfig:
                               f"({self.workspace_size:g} m), got {g.push_length}")
 
 
+PART_TYPES = ("box", "cylinder", "capsule", "ellipsoid", "sphere", "mesh")
+"""Shapes an object's part may have (scene format 2, sim.objects), with MJCF's `size` meaning;
+a mesh part is the convex hull of its vertices."""
+MAX_HULL_VERTICES = 256
+"""Most vertices a part's convex hull may have. MuJoCo itself sets no limit (a mesh's
+maxhullvert defaults to unlimited), but its convex collision searches the hull for support
+points on every contact, so the project bounds it; VPG's shapes need at most a few dozen."""
 MAX_OBJECTS = 100
 """Most blocks a scene may hold (SimConfig.num_objects, --objects)."""
 HEIGHTMAP_SIZES = (16, 512)

@@ -15,7 +15,9 @@ import numpy as np
 
 from pushgrasp.config import SimConfig, replace
 from pushgrasp.sim.families import choose_family, dense_half_sizes, packed_layout, tight_layout
+from pushgrasp.sim.objects import ObjectSpec, body_xml
 from pushgrasp.sim.physics import ContactPhysics, episode_physics
+from pushgrasp.sim.raycast import PartTable, Posed
 
 
 class SimError(RuntimeError):
@@ -54,14 +56,33 @@ def build_mjcf(cfg: SimConfig, blocks: BlockSet, physics: ContactPhysics | None 
     coefficients, and with unequal priorities the higher-priority geom's. The fingers have
     priority 1, so a finger–block contact has exactly physics.finger_friction; the blocks and
     the table share physics.block_friction, so block–block and block–table contacts have it."""
-    g = cfg.gripper
-    ph = physics or ContactPhysics.from_config(cfg)
     block_xml = "\n".join(
         f'<body name="block{i}" pos="{3 + i * 0.2} 3 0.05"><freejoint name="block{i}"/>'
         f'<geom name="block{i}" class="block" size="{h[0]:.5f} {h[1]:.5f} {h[2]:.5f}" '
         f'rgba="{c[0]:.3f} {c[1]:.3f} {c[2]:.3f} 1"/></body>'
         for i, (h, c) in enumerate(zip(blocks.half_sizes, blocks.rgb))
     )
+    return _mjcf(cfg, physics, "block", ' type="box"', "", block_xml)
+
+
+def build_object_mjcf(cfg: SimConfig, objects, physics: ContactPhysics | None = None) -> str:
+    """MJCF text of the table, the gripper and objects of any parts (sim.objects): body
+    object{i} with freejoint object{i}, geoms (and hull meshes) object{i}_{j}; the contact
+    settings of build_mjcf, an object's own density where it has one."""
+    assets, bodies = [], []
+    for i, spec in enumerate(objects):
+        a, b = body_xml(spec, f"object{i}", (3 + i * 0.2, 3, 0.05), "object")
+        assets.append(a)
+        bodies.append(b)
+    asset = f"  <asset>{''.join(assets)}</asset>\n" if any(assets) else ""
+    return _mjcf(cfg, physics, "object", "", asset, "\n".join(bodies))
+
+
+def _mjcf(cfg: SimConfig, physics, body_class: str, body_type: str, asset: str,
+          bodies: str) -> str:
+    """The scene's MJCF around its bodies (build_mjcf's text for blocks, unchanged)."""
+    g = cfg.gripper
+    ph = physics or ContactPhysics.from_config(cfg)
     return f"""
 <mujoco model="pushgrasp">
   <option timestep="{cfg.timestep}" integrator="implicitfast" cone="elliptic" impratio="10">
@@ -69,15 +90,15 @@ def build_mjcf(cfg: SimConfig, blocks: BlockSet, physics: ContactPhysics | None 
   </option>
   <default>
     <geom condim="4" solref="0.004 1" solimp="0.95 0.99 0.001"/>
-    <default class="block"><geom type="box" density="{ph.block_density}"
+    <default class="{body_class}"><geom{body_type} density="{ph.block_density}"
       friction="{ph.block_friction} 0.005 0.0001"/></default>
     <default class="finger"><geom type="box" friction="{ph.finger_friction} 0.005 0.0001"
       priority="1" group="3" mass="0.05"/></default>
   </default>
-  <worldbody>
+{asset}  <worldbody>
     <geom name="table" type="plane" size="5 5 0.1" rgba="0.55 0.55 0.58 1"
       friction="{ph.block_friction} 0.005 0.0001"/>
-{_gripper_xml(g)}    {block_xml}
+{_gripper_xml(g)}    {bodies}
   </worldbody>
   <contact><exclude body1="finger_l" body2="finger_r"/></contact>
 {_actuator_xml(g, ph)}</mujoco>
@@ -133,13 +154,21 @@ _GRIPPER_DOF = 6
 
 
 class Scene:
-    """One simulated table: a MuJoCo model and data plus which blocks are still on the table."""
+    """One simulated table: a MuJoCo model and data plus which objects are still on the table.
+
+    Objects are blocks (a BlockSet: the MJCF of build_mjcf and the analytic box camera, as the
+    shipped weights saw them) or any ObjectSpecs (sim.objects: build_object_mjcf, one body of
+    several geoms each, and the part ray-caster). `objects` lists them either way; `blocks` and
+    `active_boxes` are the box scenes' names, kept for them."""
 
     def __init__(self, cfg: SimConfig | None = None):
         self.cfg = (cfg or SimConfig()).validate()
         self.model: mujoco.MjModel | None = None
         self.data: mujoco.MjData | None = None
         self.blocks: BlockSet | None = None
+        """The blocks of a box scene (None when the scene holds other objects)."""
+        self.objects: list[ObjectSpec] = []
+        """Every object of the scene, blocks as single-box objects."""
         self.active = np.zeros(0, dtype=bool)
         self.family = "pile"
         """Family of the current scene (sim.families), or "given" for blocks placed by the
@@ -151,9 +180,12 @@ class Scene:
 
     # ----------------------------------------------------------------- construction
     def reset(self, rng: np.random.Generator, blocks: BlockSet | None = None,
-              poses: np.ndarray | None = None, attempts: int = 3) -> None:
+              poses: np.ndarray | None = None, attempts: int = 3,
+              objects=None) -> None:
         """New episode: sample blocks (unless given), build the model, drop and settle them.
 
+        objects (a list of ObjectSpec) instead of blocks puts those objects on the table; a
+        list of boxes only (ObjectSpec.from_box) is simulated exactly as the same BlockSet.
         poses (K, 7) = (x, y, z, qw, qx, qy, qz) places blocks exactly instead of dropping.
         A drop whose physics blows up is redone (the generator moves on, so a seed still
         determines the outcome); SimError is raised after `attempts` failures.
@@ -161,14 +193,18 @@ class Scene:
         self.physics = episode_physics(self.cfg, rng)
         for attempt in range(attempts):
             try:
-                return self._reset_once(rng, blocks, poses)
+                return self._reset_once(rng, blocks, poses, objects)
             except SimError:
                 if attempt == attempts - 1:
                     raise
 
-    def _reset_once(self, rng, blocks, poses) -> None:
+    def _reset_once(self, rng, blocks, poses, objects=None) -> None:
         square, self.layout = None, None
-        self.family = "given" if blocks is not None else choose_family(self.cfg, rng)
+        if objects is not None:
+            blocks = _as_blocks(objects)
+            objects = None if blocks is not None else list(objects)
+        given = blocks is not None or objects is not None
+        self.family = "given" if given else choose_family(self.cfg, rng)
         if self.family == "dense":
             k = self.cfg.num_objects
             half = dense_half_sizes(self.cfg, rng)
@@ -179,18 +215,15 @@ class Scene:
             rgb = BlockSet.sample(replace(self.cfg, num_objects=len(layout.half_sizes)), rng).rgb
             blocks, poses = BlockSet(layout.half_sizes, rgb), layout.poses
             self.layout = layout
-        self.blocks = blocks if blocks is not None else BlockSet.sample(self.cfg, rng)
-        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.cfg, self.blocks, self.physics))
-        self.data = mujoco.MjData(self.model)
-        k = len(self.blocks.half_sizes)
-        self.active = np.zeros(k, dtype=bool)
-        self._block_body = np.array([self.model.body(f"block{i}").id for i in range(k)])
-        self._block_geom = np.array([self.model.geom(f"block{i}").id for i in range(k)])
-        self._block_qadr = np.array([self.model.jnt_qposadr[self.model.joint(f"block{i}").id]
-                                     for i in range(k)])
-        self._block_vadr = np.array([self.model.jnt_dofadr[self.model.joint(f"block{i}").id]
-                                     for i in range(k)])
-        self.finger_geoms = (self.model.geom("finger_l").id, self.model.geom("finger_r").id)
+        if objects is None:
+            self.blocks = blocks if blocks is not None else BlockSet.sample(self.cfg, rng)
+            self._build(build_mjcf(self.cfg, self.blocks, self.physics), "block",
+                        [ObjectSpec.from_box(h, c) for h, c in zip(self.blocks.half_sizes,
+                                                                   self.blocks.rgb)])
+        else:
+            self.blocks = None
+            self._build(build_object_mjcf(self.cfg, objects, self.physics), "object", objects)
+        k = len(self.objects)
         self.park_gripper()
         self.park(np.arange(k))
         if poses is not None:
@@ -206,6 +239,33 @@ class Scene:
                     break
                 self._drop(outside, rng, square)
         self.remove_outside()
+
+    def _build(self, xml: str, prefix: str, objects) -> None:
+        """Compile the model and look up each object's body, joint and geoms."""
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        m, k = self.model, len(objects)
+        self.objects = list(objects)
+        self.active = np.zeros(k, dtype=bool)
+        self._block_body = np.array([m.body(f"{prefix}{i}").id for i in range(k)], dtype=int)
+        self._block_qadr = np.array([m.jnt_qposadr[m.joint(f"{prefix}{i}").id]
+                                     for i in range(k)], dtype=int)
+        self._block_vadr = np.array([m.jnt_dofadr[m.joint(f"{prefix}{i}").id]
+                                     for i in range(k)], dtype=int)
+        self.object_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self._block_body]
+        """Geom ids of each object's parts."""
+        self._geom_object = np.full(m.ngeom, -1)
+        for i, g in enumerate(self.object_geoms):
+            self._geom_object[g] = i
+        self._radius = np.array([s.radius for s in self.objects])
+        self.parts = PartTable.from_objects(self.objects)
+        """Every part of every object, for the ray-cast camera (sim.raycast)."""
+        self.finger_geoms = (m.geom("finger_l").id, m.geom("finger_r").id)
+
+    @property
+    def boxes_only(self) -> bool:
+        """Whether the scene is a BlockSet (build_mjcf, the analytic box camera)."""
+        return self.blocks is not None
 
     def park_gripper(self) -> None:
         """Send the gripper home (beside the table), open and at rest."""
@@ -241,7 +301,8 @@ class Scene:
             else:
                 xy = rng.uniform(-square / 2, square / 2, size=2)
             quat = rng.normal(size=4)
-            reach = np.linalg.norm(self.blocks.half_sizes, axis=1)
+            reach = (np.linalg.norm(self.blocks.half_sizes, axis=1) if self.boxes_only
+                     else self._radius)
             below = self.active.copy()
             below[i] = False
             below &= np.linalg.norm(self.block_positions()[:, :2] - xy, axis=1) < reach + reach[i]
@@ -305,9 +366,13 @@ class Scene:
         return self.data.xmat[self._block_body].reshape(-1, 3, 3).copy()
 
     def block_tops(self) -> np.ndarray:
-        """(K,) highest corner of each block above the table."""
+        """(K,) highest point of each object above the table (a block's highest corner, an
+        object's highest hull point)."""
         rot = self.block_rotations()
-        reach = np.einsum("bj,bj->b", np.abs(rot[:, 2, :]), self.blocks.half_sizes)
+        if self.boxes_only:
+            reach = np.einsum("bj,bj->b", np.abs(rot[:, 2, :]), self.blocks.half_sizes)
+        else:
+            reach = np.array([s.support(r[2:3, :])[0] for s, r in zip(self.objects, rot)])
         return self.block_positions()[:, 2] + reach
 
     def in_workspace(self) -> np.ndarray:
@@ -321,7 +386,7 @@ class Scene:
         for i in np.atleast_1d(ids):
             i = int(i)
             self.active[i] = False
-            g, b = self._block_geom[i], self._block_body[i]
+            g, b = self.object_geoms[i], self._block_body[i]
             self.model.geom_contype[g] = 0
             self.model.geom_conaffinity[g] = 0
             self.model.body_gravcomp[b] = 1.0
@@ -333,8 +398,8 @@ class Scene:
     def _unpark(self, i: int) -> None:
         """Put a parked block back into play (collisions and gravity on)."""
         self.active[i] = True
-        self.model.geom_contype[self._block_geom[i]] = 1
-        self.model.geom_conaffinity[self._block_geom[i]] = 1
+        self.model.geom_contype[self.object_geoms[i]] = 1
+        self.model.geom_conaffinity[self.object_geoms[i]] = 1
         self.model.body_gravcomp[self._block_body[i]] = 0.0
 
     def remove_outside(self) -> np.ndarray:
@@ -345,23 +410,40 @@ class Scene:
         return lost
 
     def active_boxes(self):
-        """(pos, rot, half, rgb) of the blocks still on the table, for the camera."""
+        """(pos, rot, half, rgb) of the blocks still on the table, for the box camera (box
+        scenes only: other objects go through `active_parts`)."""
+        if not self.boxes_only:
+            raise ValueError("active_boxes: this scene holds objects other than blocks; use "
+                             "active_parts (sim.raycast) for its camera")
         a = self.active
         return (self.block_positions()[a], self.block_rotations()[a],
                 self.blocks.half_sizes[a], self.blocks.rgb[a])
 
+    def active_parts(self) -> Posed:
+        """The parts of the objects still on the table, placed in the world (sim.raycast)."""
+        return self.parts.posed(self.block_positions(), self.block_rotations(), self.active)
+
     def touching_fingers(self) -> np.ndarray:
-        """(K,) number of distinct fingers (0–2) each block is in contact with."""
+        """(K,) number of distinct fingers (0–2) each object is in contact with (by any of its
+        geoms)."""
         d = self.data
         counts = np.zeros(len(self.active), dtype=int)
-        geom_to_block = {int(g): i for i, g in enumerate(self._block_geom)}
+        owner = self._geom_object
         seen = set()
         for c in d.contact[: d.ncon]:
             g1, g2 = int(c.geom1), int(c.geom2)
             for f, other in ((g1, g2), (g2, g1)):
-                if f in self.finger_geoms and other in geom_to_block:
-                    key = (f, other)
+                if f in self.finger_geoms and owner[other] >= 0:
+                    key = (f, int(owner[other]))
                     if key not in seen:
                         seen.add(key)
-                        counts[geom_to_block[other]] += 1
+                        counts[owner[other]] += 1
         return counts
+
+
+def _as_blocks(objects) -> BlockSet | None:
+    """The BlockSet of a list of plain boxes (ObjectSpec.is_box, no density of their own), so
+    that they are simulated exactly as blocks; None for any other objects."""
+    if not objects or not all(s.is_box and s.density is None for s in objects):
+        return None
+    return BlockSet(np.array([s.half_sizes for s in objects]), np.array([s.rgb for s in objects]))
