@@ -96,7 +96,10 @@ class ClutterEnv(gym.Env):
     {"half_sizes": ..., "poses": ..., "rgb": ...}})`` places given blocks instead; a malformed
     scene, a block outside the workspace, two overlapping blocks or a block whose smallest side
     does not fit between the open fingers is a ValueError (`scenes.validate_options`, the
-    validator scene files go through too). ``"scene"`` is the only key of ``options``; an
+    validator scene files go through too). ``{"scene": {"objects": [...]}}`` takes objects of
+    any parts instead (scene format 2's object dicts, `sim.objects`; mesh files relative to
+    ``"base_dir"`` if given): placed at their poses, or, when no object has a pose, dropped
+    into a pile. ``"scene"`` is the only key of ``options``; an
     unknown key there or in ``options["scene"]`` is a one-line ValueError naming it. A refused
     reset leaves the env as it was.
 
@@ -184,7 +187,10 @@ class ClutterEnv(gym.Env):
             given = validate_options(scene_spec, self.sim_cfg)
         super().reset(seed=seed)
         self.view.reset(self.np_random)  # draws nothing from np_random: scenes stay as without it
-        if scene_spec is not None:
+        if scene_spec is not None and "objects" in scene_spec:
+            objects, poses = given
+            self.scene.reset(self.np_random, objects=objects, poses=poses)
+        elif scene_spec is not None:
             half, poses, rgb = given
             if rgb is None:
                 rgb = BlockSet.sample(dataclasses.replace(self.sim_cfg, num_objects=len(half)),
@@ -268,6 +274,9 @@ class ClutterEnv(gym.Env):
     def color_view(self) -> np.ndarray:
         """Colour top view (H, W, 3) uint8 of the blocks on the table, nothing drawn on it,
         whatever the render_mode (for figures that draw the next action themselves)."""
+        if not self.scene.boxes_only:
+            rgb = np.array([s.rgb for s in self.scene.objects])
+            return self.camera.color_image_parts(self.scene.active_parts(), rgb)
         pos, rot, half, rgb = self.scene.active_boxes()
         return self.camera.color_image(pos, rot, half, rgb)
 
@@ -277,20 +286,33 @@ class ClutterEnv(gym.Env):
         return self._heightmap.copy()
 
     def _refresh(self) -> None:
-        pos, rot, half, _ = self.scene.active_boxes()
-        self._heightmap = self.view.heightmap(pos, rot, half)
+        self._heightmap = self.view.observe(self.scene)
 
     def _obs(self) -> dict:
         return {"heightmap": self._heightmap.copy()}
 
     def block_truth(self) -> dict:
-        """Ground truth of the blocks on the table (for oracles and reward functions)."""
+        """Ground truth of the blocks on the table (for oracles and reward functions). For
+        objects other than blocks: the same keys, ``yaw`` the narrowest width's direction (1°
+        steps), ``half_sizes`` None (the antipodal oracle is for boxes), ``top_view`` cast
+        against every part."""
         ids = np.flatnonzero(self.scene.active)
+        if not self.scene.boxes_only:
+            return self._object_truth(ids)
         pos, rot, half, _ = self.scene.active_boxes()
         tops = self.scene.block_tops()[ids]
         return {"ids": ids, "pixel": world_to_pixel_index(pos[:, :2], self.sim_cfg),
                 "xy": pos[:, :2], "yaw": closing_yaw(rot, half), "height": tops,
                 "half_sizes": half, "rot": rot, "top_view": self.camera.top_boxes(pos, rot, half)}
+
+    def _object_truth(self, ids: np.ndarray) -> dict:
+        scene = self.scene
+        pos, rot = scene.block_positions()[ids], scene.block_rotations()[ids]
+        yaw = np.array([scene.objects[i].narrowest_width(r)[1] for i, r in zip(ids, rot)])
+        return {"ids": ids, "pixel": world_to_pixel_index(pos[:, :2], self.sim_cfg),
+                "xy": pos[:, :2], "yaw": (yaw + np.pi / 2) % np.pi - np.pi / 2,
+                "height": scene.block_tops()[ids], "half_sizes": None, "rot": rot,
+                "top_view": self.camera.top_objects(scene.active_parts(), ids)}
 
     def _info(self, grasp_success: bool, primitive, end_reason=None, sim_error=None) -> dict:
         c = self._counts

@@ -40,6 +40,24 @@ class HeightmapView:
         """The (N, N) float32 heightmap of boxes at pos, rot with half sizes half."""
         if self.cfg.camera == "exact":
             return self.camera.heightmap(pos, rot, half)
+        from pushgrasp.sim import rgbd_camera as rc
+
+        return self._projected(lambda k, pose: rc.depth_image(k, pose, pos, rot, half))
+
+    def observe(self, scene) -> np.ndarray:
+        """The heightmap of the objects on a Scene's table: its blocks through `heightmap`, other
+        objects' parts through the part ray-caster (the same cameras)."""
+        if scene.boxes_only:
+            return self.heightmap(*scene.active_boxes()[:3])
+        parts = scene.active_parts()
+        if self.cfg.camera == "exact":
+            return self.camera.heightmap_parts(parts)
+        from pushgrasp.sim import rgbd_camera as rc
+
+        return self._projected(lambda k, pose: rc.depth_image_parts(k, pose, parts))
+
+    def _projected(self, render) -> np.ndarray:
+        """The heightmap projected from the depth image render(intrinsics, true pose) gives."""
         from pushgrasp.perception import heightmap_from_depth
         from pushgrasp.sim import rgbd_camera as rc
 
@@ -48,7 +66,7 @@ class HeightmapView:
         if self.cfg.camera == "projected-noisy":
             noise = rc.DepthNoise()
             true_pose = self._true_pose
-        depth = rc.depth_image(k, true_pose, pos, rot, half)
+        depth = render(k, true_pose)
         if noise is not None:
             depth = noise.apply(depth, self._rng)
         ws = self.cfg.workspace_size / 2

@@ -70,6 +70,9 @@ class FreeSideOraclePolicy(OraclePolicy):
         from pushgrasp.agents import antipodal, clearance
 
         blocks = info["blocks"]
+        if blocks.get("half_sizes") is None:
+            raise ValueError(f"the {self.name} oracle's antipodal test is for boxes; this scene "
+                             f"holds other objects (use the 'oracle' policy, or a learnt one)")
         hm = np.asarray(obs["heightmap"], dtype=np.float32)
         clear = clearance.clear_maps(hm, self.cfg)
         score = np.where(clear, clearance.robustness(clear), 0.0)

@@ -13,6 +13,20 @@ Each ``<name>.json`` in this folder holds one arrangement::
       ]
     }
 
+Format 2 (``"format": 2``) adds objects of any parts beside or instead of ``blocks``::
+
+    "objects": [{"pose": [x, y, z, qw, qx, qy, qz], "rgb": [r, g, b], "density": 500,
+                 "parts": [{"type": "box", "size": [hx, hy, hz]},
+                           {"type": "cylinder", "size": [radius, half_length],
+                            "pos": [dx, dy, dz], "quat": [w, x, y, z]},
+                           {"type": "mesh", "file": "meshes/wedge.obj", "scale": [s, s, s]},
+                           {"type": "mesh", "vertices": [[x, y, z], ...]}]}]
+
+``type`` is box, cylinder, capsule, ellipsoid, sphere (MJCF's ``size``) or mesh: an OBJ file in
+metres relative to the scene file, or inline vertices; a part is its convex hull
+(``sim.objects``). rgb and density (kg/m³; default the blocks' 500) are optional. Loading
+resolves mesh paths, so the returned scene runs from any working directory.
+
 The workspace is the 0.5 × 0.5 m square centred on the world origin (config.SimConfig); poses
 must keep every centre inside it. Blocks are placed exactly and then settle under gravity
 (``ClutterEnv.reset(options={"scene": scene_options(load(name))})``); tests/test_scenes.py
@@ -151,8 +165,114 @@ def check_blocks(half_sizes, poses, where: str, name, sim=None) -> None:
                                  f"{1000 * depth:.0f} mm; blocks must not interpenetrate")
 
 
+def _object_overlaps(specs, poses) -> list[tuple[int, int, float]]:
+    """(i, j, depth) of every pair of objects whose parts interpenetrate as placed, by MuJoCo's
+    own collision of their hulls and primitives (mj_forward on the objects alone)."""
+    import mujoco
+
+    from pushgrasp.sim.objects import body_xml
+
+    assets, bodies = [], []
+    for i, (spec, pose) in enumerate(zip(specs, poses)):
+        a, b = body_xml(spec, f"object{i}", pose[:3], "object")
+        assets.append(a)
+        bodies.append(b)
+    model = mujoco.MjModel.from_xml_string(
+        f'<mujoco><default><default class="object"><geom margin="0"/></default></default>'
+        f'<asset>{"".join(assets)}</asset><worldbody>{"".join(bodies)}</worldbody></mujoco>')
+    data = mujoco.MjData(model)
+    for i, pose in enumerate(poses):
+        adr = model.jnt_qposadr[model.joint(f"object{i}").id]
+        data.qpos[adr: adr + 7] = pose
+    mujoco.mj_forward(model, data)
+    body = model.geom_bodyid
+    out = {}
+    for c in data.contact[: data.ncon]:
+        i, j = sorted((int(body[c.geom1]) - 1, int(body[c.geom2]) - 1))
+        out[(i, j)] = max(out.get((i, j), 0.0), -float(c.dist))
+    return [(i, j, d) for (i, j), d in sorted(out.items())]
+
+
+def check_objects(specs, poses, where: str, name, sim=None) -> None:
+    """Raise ValueError unless objects (ObjectSpecs; sim.objects has checked each one's parts
+    and width) can be simulated at poses (n, 7): origin over the workspace, hull not sunk into
+    the table nor above MAX_TOP, no two objects interpenetrating by more than
+    OVERLAP_TOLERANCE. name(i, key) spells field `key` of object i."""
+    from pushgrasp.sim.objects import quat_to_rot
+
+    sim = _sim(sim)
+    half_ws = sim.workspace_size / 2
+    p = np.asarray(poses, dtype=np.float64)
+    for i, spec in enumerate(specs):
+        if np.any(np.abs(p[i, :2]) > half_ws):
+            raise ValueError(f"{where}: {name(i, 'pose')} origin ({p[i, 0]:g}, {p[i, 1]:g}) must "
+                             f"lie inside the workspace: |x|, |y| <= {half_ws:g} m")
+        low, high = spec.extent_z(quat_to_rot(p[i, 3:]))
+        if p[i, 2] + low < -OVERLAP_TOLERANCE:
+            raise ValueError(f"{where}: {name(i, 'pose')} puts the object "
+                             f"{-1000 * (p[i, 2] + low):.0f} mm into the table (z = 0)")
+        if p[i, 2] + high > MAX_TOP:
+            raise ValueError(f"{where}: {name(i, 'pose')} puts the object's top above "
+                             f"{MAX_TOP:g} m, the heightmap's range")
+    for i, j, depth in _object_overlaps(specs, p):
+        if depth > OVERLAP_TOLERANCE:
+            raise ValueError(f"{where}: {name(i, 'pose')} and {name(j, 'pose')} overlap by "
+                             f"{1000 * depth:.0f} mm; objects must not interpenetrate")
+
+
+def _parse_objects(entries, base_dir, where: str, sim, field: str = "objects",
+                   need_pose: bool = True):
+    """([ObjectSpec], [(7,) pose or None]) of a list of format-2 object dicts."""
+    from pushgrasp.sim.objects import parse_object, parse_pose
+
+    if not isinstance(entries, list) or not entries:
+        raise ValueError(f"{where}: {field!r} must be a non-empty list of objects")
+    specs, poses = [], []
+    for i, d in enumerate(entries):
+        here = f"{where}: {field}[{i}]"
+        specs.append(parse_object(d, base_dir, here, sim))
+        poses.append(parse_pose(d, here) if need_pose or "pose" in d else None)
+    return specs, poses
+
+
+def _resolved(entries, base_dir) -> list:
+    """The object dicts with every mesh file made an absolute path (base_dir: the file's)."""
+    out = json.loads(json.dumps(entries))
+    for d in out:
+        for part in d.get("parts", []):
+            if isinstance(part, dict) and isinstance(part.get("file"), str):
+                part["file"] = str((Path(base_dir or ".") / part["file"]).resolve())
+    return out
+
+
+def _blocks_as_objects(blocks: list) -> list[dict]:
+    """Format-1 block entries as format-2 object dicts (one box part each)."""
+    out = []
+    for b in blocks:
+        d = {"pose": list(b["pose"]), "parts": [{"type": "box", "size": list(b["half_size"])}]}
+        if "rgb" in b:
+            d["rgb"] = list(b["rgb"])
+        out.append(d)
+    return out
+
+
+def _validate_objects(scene: dict, where: str, sim, base_dir) -> None:
+    """The objects of a format-2 scene, checked with its blocks as box objects (their mutual
+    overlaps included); mesh paths made absolute in scene["objects"]."""
+    from pushgrasp.sim.objects import ObjectSpec
+
+    specs, poses = _parse_objects(scene["objects"], base_dir, where, sim)
+    blocks = scene.get("blocks", [])
+    boxes = [ObjectSpec.from_box(b["half_size"]) for b in blocks]
+    box_poses = [np.asarray(b["pose"], dtype=np.float64) for b in blocks]
+    names = [f"blocks[{i}]" for i in range(len(blocks))]
+    names += [f"objects[{i}]" for i in range(len(specs))]
+    check_objects(boxes + specs, box_poses + poses, where, lambda i, key: f"{names[i]}.{key}", sim)
+    scene["objects"] = _resolved(scene["objects"], base_dir)
+
+
 def validate(scene, where: str = "scene", workspace_size: float | None = None,
-             sim=None) -> dict:
+             sim=None, base_dir=None) -> dict:
     """Raise ValueError naming `where` and the first malformed field; return the scene.
 
     Beyond the format: every block must be one the env can simulate as placed
@@ -161,16 +281,22 @@ def validate(scene, where: str = "scene", workspace_size: float | None = None,
     sim = _sim(sim, workspace_size)
     if not isinstance(scene, dict):
         raise ValueError(f"{where}: must be a JSON object with name, description and blocks")
-    for key in ("name", "description", "blocks"):
+    for key in ("name", "description"):
         if key not in scene:
             raise ValueError(f"{where}: missing field {key!r}")
+    if "blocks" not in scene and "objects" not in scene:
+        raise ValueError(f"{where}: missing field 'blocks' (or, format 2, 'objects')")
+    if scene.get("format", 1) not in (1, 2):
+        raise ValueError(f"{where}: 'format' must be 1 or 2, got {scene['format']!r}")
     for key in ("name", "description"):
         if not isinstance(scene[key], str) or not scene[key].strip():
             raise ValueError(f"{where}: {key!r} must be a non-empty string")
-    blocks = scene["blocks"]
-    if not isinstance(blocks, list) or not blocks:
+    blocks = scene.get("blocks", [])
+    if not isinstance(blocks, list) or (not blocks and "objects" not in scene):
         raise ValueError(f"{where}: 'blocks' must be a non-empty list")
-    _check_count(len(blocks), where, "'blocks'")
+    objects = scene.get("objects", [])
+    _check_count(len(blocks) + (len(objects) if isinstance(objects, list) else 0), where,
+                 "'blocks'" if "objects" not in scene else "'blocks' and 'objects'")
     half, poses = [], []
     for i, b in enumerate(blocks):
         field = f"blocks[{i}]"
@@ -184,7 +310,10 @@ def validate(scene, where: str = "scene", workspace_size: float | None = None,
             c = _numbers(b, "rgb", 3, where, f"{field}.rgb")
             if np.any(c < 0) or np.any(c > 1):
                 raise ValueError(f"{where}: {field}.rgb must be 3 numbers in [0, 1]")
-    check_blocks(half, poses, where, lambda i, key: f"blocks[{i}].{key}", sim)
+    if blocks:
+        check_blocks(half, poses, where, lambda i, key: f"blocks[{i}].{key}", sim)
+    if "objects" in scene:
+        _validate_objects(scene, where, sim, base_dir)
     return scene
 
 
@@ -203,6 +332,8 @@ def validate_options(spec, sim=None, where: str = "options['scene']"):
     if not isinstance(spec, dict):
         raise ValueError(f"{where}: must be a dict with half_sizes, poses and optionally rgb, "
                          f"got {type(spec).__name__}")
+    if "objects" in spec:
+        return validate_object_options(spec, sim, where)
     unknown = sorted(set(spec) - {"half_sizes", "poses", "rgb"})
     if unknown:
         raise ValueError(f"{where}: unknown field(s) {', '.join(map(repr, unknown))}; "
@@ -237,6 +368,32 @@ def validate_options(spec, sim=None, where: str = "options['scene']"):
             None if rgb is None else np.asarray(rgb))
 
 
+def validate_object_options(spec: dict, sim=None, where: str = "options['scene']"):
+    """``{"objects": [format-2 object dicts], "base_dir": folder of their mesh files}``, checked
+    as a scene file's objects; return ([ObjectSpec], (n, 7) poses, or None when no object has a
+    pose: the env drops them into a pile)."""
+    unknown = sorted(set(spec) - {"objects", "base_dir"})
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {', '.join(map(repr, unknown))}; with "
+                         f"objects the fields are objects and base_dir")
+    base_dir = spec.get("base_dir")
+    if base_dir is not None and not isinstance(base_dir, (str, Path)):
+        raise ValueError(f"{where}: base_dir must be a folder path")
+    entries = spec["objects"]
+    if not isinstance(entries, list):
+        raise ValueError(f"{where}: 'objects' must be a non-empty list of objects")
+    placed = [isinstance(d, dict) and "pose" in d for d in entries]
+    if any(placed) and not all(placed):
+        raise ValueError(f"{where}: objects[{placed.index(False)}] has no pose; give every "
+                         f"object a pose, or none (to drop them into a pile)")
+    _check_count(len(entries), where, "objects")
+    specs, poses = _parse_objects(entries, base_dir, where, sim, need_pose=False)
+    if not all(placed):
+        return specs, None
+    check_objects(specs, poses, where, lambda i, key: f"objects[{i}].{key}", sim)
+    return specs, np.asarray(poses)
+
+
 def _short(v) -> str:
     text = repr(v)
     return text if len(text) <= 80 else text[:77] + "..."
@@ -257,7 +414,8 @@ def load(name_or_path, workspace_size: float | None = None, sim=None) -> dict:
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"scene file {str(p)!r} is not valid JSON: {err}") from None
     where = p.name if p.parent == SCENES_DIR else str(p)
-    return validate(scene, where=where, workspace_size=workspace_size, sim=sim)
+    return validate(scene, where=where, workspace_size=workspace_size, sim=sim,
+                    base_dir=p.resolve().parent)
 
 
 def load_all() -> list[dict]:
@@ -288,12 +446,15 @@ def load_path(path, workspace_size: float | None = None, sim=None) -> list[tuple
 def episode_setup(scene: dict, env_kwargs: dict) -> tuple[dict, dict]:
     """(ClutterEnv kwargs, reset options) for an episode on `scene`: the env holds as many
     blocks as the arrangement, which reset places exactly."""
-    return ({**env_kwargs, "num_objects": len(scene["blocks"])},
-            {"scene": scene_options(scene)})
+    count = len(scene.get("blocks", [])) + len(scene.get("objects", []))
+    return ({**env_kwargs, "num_objects": count}, {"scene": scene_options(scene)})
 
 
 def scene_options(scene: dict) -> dict:
-    """The ``options["scene"]`` dict ClutterEnv.reset takes (half_sizes, poses, rgb if given)."""
+    """The ``options["scene"]`` dict ClutterEnv.reset takes: (half_sizes, poses, rgb if given)
+    for blocks, {"objects": [...]} (the blocks as box objects first) for a format-2 scene."""
+    if "objects" in scene:
+        return {"objects": _blocks_as_objects(scene.get("blocks", [])) + list(scene["objects"])}
     blocks = scene["blocks"]
     opts = {"half_sizes": [b["half_size"] for b in blocks], "poses": [b["pose"] for b in blocks]}
     if all("rgb" in b for b in blocks):

@@ -4,6 +4,11 @@ Every pixel casts a vertical ray; the height is the highest box surface it meets
 z = 0). Casting analytically against the boxes (slab test, vectorized over blocks) is exact,
 needs no OpenGL, and is what training, tests and evaluation use. The gripper is never seen
 because only blocks are cast against.
+
+Scenes of other objects go through the `*_parts` methods: the same maps, cast against every
+part of the objects on the table (sim.raycast: hulls and MuJoCo's primitives, exactly what the
+physics collides with). On a box scene the two paths agree to float precision; the box path
+stays for box scenes because it is what the shipped weights saw.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ import numpy as np
 
 from pushgrasp.config import SimConfig
 from pushgrasp.geometry import pixel_centres
+from pushgrasp.sim.raycast import Posed, cast_down
 
 _RAY_TOP = 10.0  # ray origin height; far above anything on the table
 
@@ -93,3 +99,39 @@ class HeightmapCamera:
         shade = 0.55 + 0.45 * normal_z[top]
         image[flat[top]] = rgb[box[top]] * shade[:, None]
         return (np.clip(image, 0, 1).reshape(n, n, 3) * 255).astype(np.uint8)
+
+    # ----------------------------------------------------------- objects of any parts
+    def _cast_parts(self, parts: Posed):
+        return cast_down(parts, self._centres, self._x0, self._y0, self.cfg.pixel_size, _RAY_TOP)
+
+    def heightmap_parts(self, parts: Posed) -> np.ndarray:
+        """float32 (H, W) metres above the table of the placed parts (Scene.active_parts)."""
+        flat, height, _, _ = self._cast_parts(parts)
+        hm = np.zeros(self.n * self.n)
+        np.maximum.at(hm, flat, np.maximum(height, 0.0))
+        return hm.reshape(self.n, self.n).astype(np.float32)
+
+    def _topmost(self, parts: Posed):
+        """(flat pixel, object index, |normal z|) of the topmost hit of each pixel seen."""
+        flat, height, obj, normal_z = self._cast_parts(parts)
+        order = np.lexsort((-height, flat))  # per pixel, highest first
+        flat, obj, normal_z = flat[order], obj[order], normal_z[order]
+        first = np.ones(len(flat), dtype=bool)
+        first[1:] = flat[1:] != flat[:-1]
+        return flat[first], obj[first], normal_z[first]
+
+    def top_objects(self, parts: Posed, ids: np.ndarray) -> np.ndarray:
+        """int (H, W): index into `ids` (the objects on the table, ascending) of the topmost
+        object each pixel sees, −1 for bare table (the object-scene `top_boxes`)."""
+        flat, obj, _ = self._topmost(parts)
+        out = np.full(self.n * self.n, -1, dtype=np.int64)
+        out[flat] = np.searchsorted(ids, obj)
+        return out.reshape(self.n, self.n)
+
+    def color_image_parts(self, parts: Posed, rgb: np.ndarray, table_rgb=(0.55, 0.55, 0.58)):
+        """uint8 (H, W, 3) top view of the placed parts, rgb (K, 3) per object (all objects,
+        indexed as Posed.obj), shaded as `color_image`."""
+        flat, obj, normal_z = self._topmost(parts)
+        image = np.tile(np.asarray(table_rgb, dtype=np.float64), (self.n * self.n, 1))
+        image[flat] = np.asarray(rgb)[obj] * (0.55 + 0.45 * normal_z)[:, None]
+        return (np.clip(image, 0, 1).reshape(self.n, self.n, 3) * 255).astype(np.uint8)

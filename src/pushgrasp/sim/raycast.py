@@ -141,14 +141,14 @@ def _cylinder(o, d, size, caps: bool = True):
     z_far = np.where(flat, np.where(inz, np.inf, -np.inf), np.maximum(tz1, tz2))
     side_ok = (disc >= 0) | ~along
     if not caps:  # the side surface itself, where it lies between the end planes
-        zs = o[..., 2] + s_near * d[..., 2]
+        zs = o[..., 2] + np.where(np.isfinite(s_near), s_near, 0.0) * d[..., 2]
         hit = side_ok & along & (np.abs(zs) <= h) & (s_far > 0)
-        p = o + s_near[..., None] * d
+        p = o + np.where(np.isfinite(s_near), s_near, 0.0)[..., None] * d
         return s_near, p * [1.0, 1.0, 0.0], hit
     t_near = np.maximum(s_near, z_near)
     t_far = np.minimum(s_far, z_far)
     hit = side_ok & (t_near <= t_far) & (t_far > 0)
-    p = o + t_near[..., None] * d
+    p = o + np.where(np.isfinite(t_near), t_near, 0.0)[..., None] * d
     cap = z_near >= s_near
     normal = np.where(cap[..., None], np.stack([0 * p[..., 0], 0 * p[..., 1],
                                                 np.sign(p[..., 2])], -1), p * [1.0, 1.0, 0.0])

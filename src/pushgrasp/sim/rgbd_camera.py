@@ -11,6 +11,8 @@ Frames and units (the same contract as ``pushgrasp act``):
 
 Depth is ray-cast analytically against the blocks' boxes and the table plane z = 0 (no OpenGL),
 the same boxes the top-down heightmap camera casts against, so the two can be compared exactly.
+Scenes of other objects use `depth_image_parts`: the same camera cast against every part
+(sim.raycast, what MuJoCo collides with and `mj_ray` reports).
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+
+from pushgrasp.sim.raycast import Posed, entry
 
 CAMERA_HEIGHT = 0.5
 """The paper's camera: 0.5 m above the workspace centre, looking straight down."""
@@ -162,5 +166,45 @@ def depth_image(intrinsics: Intrinsics, camera_to_world: np.ndarray, pos: np.nda
         hit = (near <= far) & (near > 0)
         window = best[v0:v1, u0:u1].reshape(-1)
         best[v0:v1, u0:u1] = np.where(hit & (near < window), near, window).reshape(v1 - v0, u1 - u0)
+    best[~np.isfinite(best)] = 0.0
+    return best.astype(np.float32)
+
+
+def _window(intrinsics: Intrinsics, t: np.ndarray, centre: np.ndarray, radius: float):
+    """(u0, u1, v0, v1) image rectangle that holds a sphere's projection (the whole image
+    when the sphere reaches behind the camera), or None when it lies outside the image."""
+    w, hgt = intrinsics.width, intrinsics.height
+    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+    corners = (centre + radius * signs - t[:3, 3]) @ t[:3, :3]  # a cube about the sphere
+    if not np.all(corners[:, 2] > 1e-6):
+        return 0, w, 0, hgt
+    u = intrinsics.fx * corners[:, 0] / corners[:, 2] + intrinsics.cx
+    v = intrinsics.fy * corners[:, 1] / corners[:, 2] + intrinsics.cy
+    u0, u1 = max(int(np.floor(u.min())) - 1, 0), min(int(np.ceil(u.max())) + 2, w)
+    v0, v1 = max(int(np.floor(v.min())) - 1, 0), min(int(np.ceil(v.max())) + 2, hgt)
+    return None if u0 >= u1 or v0 >= v1 else (u0, u1, v0, v1)
+
+
+def depth_image_parts(intrinsics: Intrinsics, camera_to_world: np.ndarray,
+                      parts: Posed) -> np.ndarray:
+    """float32 (height, width) z-depth of placed parts (Scene.active_parts) and the table
+    plane, seen by the camera: `depth_image` for objects of any parts."""
+    t = np.asarray(camera_to_world, dtype=np.float64)
+    origin = t[:3, 3]
+    w, hgt = intrinsics.width, intrinsics.height
+    d = (intrinsics.rays() @ t[:3, :3].T).reshape(hgt, w, 3)  # parameter = z-depth
+    best = np.full((hgt, w), np.inf)
+    down = d[..., 2] < -1e-12
+    best[down] = -origin[2] / d[..., 2][down]  # the table, z = 0
+    for k in range(len(parts.kind)):
+        box = _window(intrinsics, t, parts.pos[k], float(parts.radius[k]))
+        if box is None:
+            continue
+        u0, u1, v0, v1 = box
+        rays = d[v0:v1, u0:u1].reshape(1, -1, 3)
+        near, _, hit = entry(parts.subset(np.arange(k, k + 1)), origin[None, None, :], rays)
+        window = best[v0:v1, u0:u1].reshape(-1)
+        closer = hit[0] & (near[0] > 0) & (near[0] < window)
+        best[v0:v1, u0:u1] = np.where(closer, near[0], window).reshape(v1 - v0, u1 - u0)
     best[~np.isfinite(best)] = 0.0
     return best.astype(np.float32)
