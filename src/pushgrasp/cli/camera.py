@@ -66,8 +66,8 @@ def cmd_render_depth(args) -> int:
 
     from pushgrasp.env import ClutterEnv
     from pushgrasp.outputs import atomic_dir, write_json
-    from pushgrasp.sim.rgbd_camera import (CAMERA_HEIGHT, default_intrinsics, depth_image,
-                                           depth_image_parts, look_at)
+    from pushgrasp.sim import rgbd_camera as rc
+    from pushgrasp.sim.rgbd_camera import CAMERA_HEIGHT, default_intrinsics, depth_image, look_at
 
     if not math.isfinite(args.tilt) or not -80 <= args.tilt <= 80:
         raise ConfigError(f"--tilt must be a finite angle in [-80, 80] degrees, got {args.tilt}")
@@ -80,7 +80,7 @@ def cmd_render_depth(args) -> int:
     if env.scene.boxes_only:
         depth = depth_image(k, pose, *env.scene.active_boxes()[:3])
     else:
-        depth = depth_image_parts(k, pose, env.scene.active_parts())
+        depth = rc.depth_image_parts(k, pose, env.scene.active_parts())
     with atomic_dir(args.out_dir, "--out-dir") as tmp:
         Image.fromarray(np.rint(depth * 1000).astype(np.uint16)).save(
             os.path.join(tmp, "depth.png"))
