@@ -24,6 +24,8 @@ swept primitives."""
 _KIND = {"box": HULL, "mesh": HULL, "sphere": ELLIPSOID, "ellipsoid": ELLIPSOID,
          "cylinder": CYLINDER, "capsule": CAPSULE}
 _EPS = 1e-12
+_MARGIN = 1e-9
+"""m a part's x-y box is widened by before choosing the pixels it may cover."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,7 +34,8 @@ class PartTable:
 
     kind (P,), obj (P,) the object index, pos (P, 3) and rot (P, 3, 3) in the object frame,
     size (P, 3) (ellipsoid radii; cylinder/capsule radius and half length), planes (P, F, 4)
-    padded with planes that hold everywhere, radius (P,) about the part's origin."""
+    padded with planes that hold everywhere, radius (P,) about the part's origin, vertices
+    (P, V, 3) of a hull in its part frame (padded with repeats of its first)."""
 
     kind: np.ndarray
     obj: np.ndarray
@@ -41,6 +44,7 @@ class PartTable:
     size: np.ndarray
     planes: np.ndarray
     radius: np.ndarray
+    vertices: np.ndarray
 
     @staticmethod
     def from_objects(specs) -> PartTable:
@@ -55,11 +59,17 @@ class PartTable:
         for k, (_, p) in enumerate(parts):
             s = p.size * 3 if p.type == "sphere" else p.size
             size[k, :len(s)] = s
+        local = [p.points() - np.asarray(p.pos) if p.type in ("box", "mesh") else np.zeros((1, 3))
+                 for _, p in parts]  # points() is in the object frame: back to the part's
+        local = [v @ p.rot for v, (_, p) in zip(local, parts)]
+        nv = max([len(v) for v in local] + [1])
+        verts = np.stack([np.concatenate([v, np.repeat(v[:1], nv - len(v), 0)]) for v in local]
+                         ) if parts else np.zeros((0, 1, 3))
         return PartTable(np.array([_KIND[p.type] for _, p in parts], dtype=np.int64),
                          np.array([i for i, _ in parts], dtype=np.int64),
                          np.array([p.pos for _, p in parts], dtype=np.float64).reshape(-1, 3),
                          np.array([p.rot for _, p in parts]).reshape(-1, 3, 3), size, planes,
-                         np.array([p.radius for _, p in parts], dtype=np.float64))
+                         np.array([p.radius for _, p in parts], dtype=np.float64), verts)
 
     def posed(self, body_pos: np.ndarray, body_rot: np.ndarray, active: np.ndarray) -> Posed:
         """The parts of the active objects in the world, objects at body_pos (K, 3) and
@@ -69,7 +79,7 @@ class PartTable:
         rb = body_rot[obj]
         return Posed(self.kind[keep], obj, np.einsum("pij,pj->pi", rb, self.pos[keep])
                      + body_pos[obj], rb @ self.rot[keep], self.size[keep], self.planes[keep],
-                     self.radius[keep])
+                     self.radius[keep], self.vertices[keep])
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,10 +93,30 @@ class Posed:
     size: np.ndarray
     planes: np.ndarray
     radius: np.ndarray
+    vertices: np.ndarray
 
     def subset(self, mask: np.ndarray) -> Posed:
         return Posed(*(getattr(self, f)[mask] for f in
-                       ("kind", "obj", "pos", "rot", "size", "planes", "radius")))
+                       ("kind", "obj", "pos", "rot", "size", "planes", "radius", "vertices")))
+
+    def xy_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi), each (P, 2): the world x-y box that holds each part, exactly (from the
+        support function of each kind along world x and y)."""
+        r = self.rot[:, :2, :]  # world x and y in each part frame: rows of R
+        half = np.zeros((len(self.kind), 2))
+        lo, hi = np.zeros_like(half), np.zeros_like(half)
+        hull = self.kind == HULL
+        if hull.any():
+            w = self.vertices[hull] @ np.swapaxes(r[hull], 1, 2)  # (P, V, 2) about the centre
+            lo[hull], hi[hull] = w.min(axis=1), w.max(axis=1)
+        s = self.size[:, None, :]
+        axial = np.abs(r[..., 2])  # |cos| between world x/y and a cylinder's axis
+        half = np.select([(self.kind == ELLIPSOID)[:, None], (self.kind == CYLINDER)[:, None]],
+                         [np.linalg.norm(r * s, axis=-1),
+                          s[..., 0] * np.sqrt(np.maximum(1 - axial ** 2, 0)) + s[..., 1] * axial],
+                         s[..., 0] + s[..., 1] * axial)
+        lo[~hull], hi[~hull] = -half[~hull], half[~hull]
+        return self.pos[:, :2] + lo, self.pos[:, :2] + hi
 
 
 def _hull(o, d, planes):
@@ -188,35 +218,65 @@ def entry(parts: Posed, origins: np.ndarray, dirs: np.ndarray):
     return t, n, hit
 
 
+def _pairs(lo, hi, x0: float, y0: float, pixel: float, n: int):
+    """(part index, row, col) of every grid pixel whose centre lies in each part's x-y box
+    (widened by _MARGIN against rounding), as flat arrays."""
+    lo, hi = lo - _MARGIN, hi + _MARGIN
+    c0 = np.clip(np.ceil((lo[:, 0] - x0) / pixel - 0.5).astype(np.int64), 0, n)
+    c1 = np.clip(np.floor((hi[:, 0] - x0) / pixel - 0.5).astype(np.int64), -1, n - 1)
+    r0 = np.clip(np.ceil((y0 - hi[:, 1]) / pixel - 0.5).astype(np.int64), 0, n)
+    r1 = np.clip(np.floor((y0 - lo[:, 1]) / pixel - 0.5).astype(np.int64), -1, n - 1)
+    w, h = np.maximum(c1 - c0 + 1, 0), np.maximum(r1 - r0 + 1, 0)
+    counts = w * h
+    part = np.repeat(np.arange(len(counts)), counts)
+    idx = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    wp = np.maximum(w[part], 1)
+    return part, r0[part] + idx // wp, c0[part] + idx % wp
+
+
+def _hull_down(parts: Posed, part: np.ndarray, xy: np.ndarray, top: float):
+    """(height, hit, |normal z|) of vertical rays at xy (N, 2) down into hull parts[part]: the
+    top of a convex polytope over (x, y) is the lowest of its upward faces' planes there."""
+    n_w = parts.planes[..., :3] @ np.swapaxes(parts.rot, 1, 2)  # world normals (P, F, 3)
+    b_w = parts.planes[..., 3] + np.einsum("pfi,pi->pf", n_w, parts.pos)
+    nz = n_w[..., 2]
+    up, down = nz > _EPS, nz < -_EPS
+    with np.errstate(divide="ignore"):
+        inv = 1.0 / nz
+    q = b_w[part] - xy[:, :1] * n_w[part, :, 0] - xy[:, 1:] * n_w[part, :, 1]
+    z_up = q * np.where(up, inv, 0.0)[part] + np.where(up, 0.0, np.inf)[part]
+    z_top = z_up.min(axis=-1)
+    z_bot = (q * np.where(down, inv, 0.0)[part] + np.where(down, 0.0, -np.inf)[part]).max(-1)
+    level = (q + np.where(up | down, np.inf, 0.0)[part]).min(axis=-1) >= 0
+    hit = level & (z_top >= z_bot) & (z_top < top)
+    normal_z = np.abs(np.take_along_axis(nz[part], z_up.argmin(axis=-1)[:, None], 1)[:, 0])
+    return z_top, hit, normal_z
+
+
 def cast_down(parts: Posed, centres: np.ndarray, x0: float, y0: float, pixel: float,
               top: float):
     """Vertical rays from height `top` down through every pixel centre (centres (H, W, 2), the
     grid's corner x0, y0, pixel side): (flat pixel index, height, object index, |normal z|) of
-    every ray–part hit, each part cast on the pixels under its bounding circle."""
+    every ray–part hit, each part cast only on the pixels over its exact x-y box."""
     n = centres.shape[0]
-    out = [], [], [], []
-    for kind in np.unique(parts.kind):
-        group = parts.subset(parts.kind == kind)
-        k = int(np.ceil(2 * group.radius.max() / pixel)) + 2
-        col0 = np.floor((group.pos[:, 0] - group.radius - x0) / pixel).astype(np.int64)
-        row0 = np.floor((y0 - group.pos[:, 1] - group.radius) / pixel).astype(np.int64)
-        offs = np.arange(k)
-        rows = (row0[:, None, None] + offs[None, :, None] + 0 * offs).reshape(len(col0), -1)
-        cols = (col0[:, None, None] + 0 * offs[None, :, None] + offs).reshape(len(col0), -1)
-        inside = (rows >= 0) & (rows < n) & (cols >= 0) & (cols < n)
-        rows, cols = np.clip(rows, 0, n - 1), np.clip(cols, 0, n - 1)
-        xy = centres[rows, cols]
-        origins = np.concatenate([xy, np.full(xy.shape[:2] + (1,), top)], axis=-1)
-        t, normal, hit = entry(group, origins, np.array([[[0.0, 0.0, -1.0]]]))
-        hit &= inside
-        out[0].append((rows * n + cols)[hit])
-        out[1].append((top - t)[hit])
-        out[2].append(np.broadcast_to(group.obj[:, None], hit.shape)[hit])
-        out[3].append(np.abs(normal[..., 2])[hit])
-    if not out[0]:
-        empty = np.zeros(0)
-        return empty.astype(np.int64), empty, empty.astype(np.int64), empty
-    return tuple(np.concatenate(a) for a in out)
+    lo, hi = parts.xy_bounds()
+    part, rows, cols = _pairs(lo, hi, x0, y0, pixel, n)
+    xy = centres[rows, cols]
+    height = np.zeros(len(part))
+    normal_z, hit = np.zeros(len(part)), np.zeros(len(part), dtype=bool)
+    hull = parts.kind[part] == HULL
+    if hull.any():
+        height[hull], hit[hull], normal_z[hull] = _hull_down(parts, part[hull], xy[hull], top)
+    rest = np.flatnonzero(~hull)
+    for kind in np.unique(parts.kind[part[rest]]):
+        sel = rest[parts.kind[part[rest]] == kind]
+        p = part[sel]
+        group = Posed(parts.kind[p], parts.obj[p], parts.pos[p], parts.rot[p], parts.size[p],
+                      parts.planes[:0], parts.radius[p], parts.vertices[:0])
+        origins = np.concatenate([xy[sel], np.full((len(sel), 1), top)], axis=1)[:, None, :]
+        t, normal, ok = entry(group, origins, np.array([[[0.0, 0.0, -1.0]]]))
+        height[sel], hit[sel], normal_z[sel] = top - t[:, 0], ok[:, 0], np.abs(normal[:, 0, 2])
+    return (rows * n + cols)[hit], height[hit], parts.obj[part][hit], normal_z[hit]
 
 
 __all__ = ["PartTable", "Posed", "cast_down", "entry"]
