@@ -33,6 +33,13 @@ def cmd_benchmark(args) -> int:
         print(f"{row['num_objects']:3d} blocks: heightmap {row['ms_per_heightmap']:.2f} ms, "
               f"grasp {row['ms_per_grasp']:.1f} ms, push {row['ms_per_push']:.1f} ms, "
               f"reset {row['s_per_reset']:.3f} s")
+    for row in result["objects"]:
+        print(f"{row['num_objects']} objects of {row['parts_per_object']} parts: heightmap "
+              f"{row['ms_per_heightmap_parts']:.2f} ms (box path, as many blocks: "
+              f"{row['ms_per_heightmap_boxes']:.2f} ms), top view "
+              f"{row['ms_per_top_view_parts']:.2f} ms, 640 × 480 depth "
+              f"{row['ms_per_depth_image_parts']:.1f} ms (box path "
+              f"{row['ms_per_depth_image_boxes']:.1f} ms)")
     if args.out:
         write_json(result, args.out)
         print(f"wrote {args.out}")
