@@ -267,3 +267,24 @@ def test_reset_options_drop_objects_without_poses():
     assert env.scene.in_workspace().all() and obs["heightmap"].max() > 0.02
     with pytest.raises(ValueError, match="unknown field"):
         env.reset(seed=1, options={"scene": {"objects": [obj], "poses": []}})
+
+
+def test_an_object_spec_round_trips_through_its_dict():
+    specs, poses = _every_type()
+    for spec, pose in zip(specs, poses):
+        again = parse_object({k: v for k, v in spec.to_dict(pose).items() if k != "pose"})
+        u = np.random.default_rng(0).normal(size=(20, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        np.testing.assert_allclose(again.support(u), spec.support(u), atol=1e-12)
+
+
+def test_evaluate_runs_a_folder_of_format2_files_with_their_meshes(tmp_path):
+    from pushgrasp.eval.evaluate import evaluation_jobs
+
+    lines = [f"v {x} {y} {z}" for x in (-0.02, 0.02) for y in (-0.015, 0.015)
+             for z in (-0.015, 0.015)]
+    _write_scene(tmp_path, [{"pose": [0.0, 0.05, 0.0151, 1, 0, 0, 0],
+                             "parts": [{"type": "mesh", "file": "meshes/part.obj"}]}], lines)
+    jobs = evaluation_jobs(1, scenes=str(tmp_path))
+    [record] = jobs.run("oracle", workers=1, progress=False)
+    assert record.cleared and record.successes == 1

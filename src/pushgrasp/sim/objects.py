@@ -235,6 +235,29 @@ class ObjectSpec:
         up = np.asarray(rot)[2:3, :]  # world z in the object frame
         return float(-self.support(-up)[0]), float(self.support(up)[0])
 
+    def to_dict(self, pose=None) -> dict:
+        """The format-2 object dict of this object (meshes as inline hull vertices), with `pose`
+        (7 numbers) if given: what a scene file or ClutterEnv.reset's objects option takes."""
+        parts = []
+        for p in self.parts:
+            d = {"type": p.type}
+            if p.type == "mesh":
+                d["vertices"] = p.vertices.tolist()
+            else:
+                d["size"] = list(p.size)
+            if any(p.pos):
+                d["pos"] = list(p.pos)
+            if p.quat != (1.0, 0.0, 0.0, 0.0):
+                d["quat"] = list(p.quat)
+            parts.append(d)
+        out = {} if pose is None else {"pose": [float(x) for x in pose]}
+        out.update({"rgb": list(self.rgb), "parts": parts})
+        if self.density is not None:
+            out["density"] = self.density
+        if self.name:
+            out["name"] = self.name
+        return out
+
     def hull_points(self) -> np.ndarray:
         """(N, 3) points spanning the object's hull in its frame (vertices of polytope parts,
         rings on curved ones; see Part.points)."""
