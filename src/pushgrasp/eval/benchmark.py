@@ -106,7 +106,7 @@ def benchmark_objects(rng: np.random.Generator, count: int, parts: int) -> list:
         for j in range(parts):
             kind = OBJECT_PART_TYPES[(i + j) % len(OBJECT_PART_TYPES)]
             pos = tuple(rng.uniform(-0.015, 0.015, 3))
-            s = rng.uniform(0.005, 0.01, 3)
+            s = rng.uniform(5, 10, 3) / 1000  # half sizes 5–10 mm
             if kind == "mesh":
                 out.append(Part.mesh(rng.uniform(-1, 1, (12, 3)) * s, pos))
             else:

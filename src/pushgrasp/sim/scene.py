@@ -254,6 +254,8 @@ class Scene:
                                      for i in range(k)], dtype=int)
         self.object_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self._block_body]
         """Geom ids of each object's parts."""
+        self._block_geom = np.array([g[0] for g in self.object_geoms], dtype=int)
+        """Each object's first geom (a block's only one)."""
         self._geom_object = np.full(m.ngeom, -1)
         for i, g in enumerate(self.object_geoms):
             self._geom_object[g] = i
