@@ -202,6 +202,11 @@ def test_a_missing_mesh_and_a_flat_one_are_refused(tmp_path):
     flat = {"type": "mesh", "vertices": [[0, 0, 0], [0.02, 0, 0], [0, 0.02, 0], [0.02, 0.02, 0]]}
     path = _write_scene(tmp_path, [{"pose": [0, 0, 0.01, 1, 0, 0, 0], "parts": [flat]}])
     assert "no volume" in _refusal(path)
+    ball = np.random.default_rng(0).normal(size=(300, 3))
+    ball = 0.02 * ball / np.linalg.norm(ball, axis=1, keepdims=True)  # every point on the hull
+    path = _write_scene(tmp_path, [{"pose": [0, 0, 0.03, 1, 0, 0, 0], "parts": [
+        {"type": "mesh", "vertices": ball.tolist()}]}])
+    assert "300 vertices; at most 256" in _refusal(path)
 
 
 def test_an_object_too_wide_for_the_opening_is_refused(tmp_path):
