@@ -100,10 +100,13 @@ def hull_2d(xy: np.ndarray) -> np.ndarray:
     if len(pts) < 3:
         return pts
 
+    def turns_left(o, a, b) -> bool:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]) > 0
+
     def half(points):
         out = []
         for p in points:
-            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 0:
+            while len(out) >= 2 and not turns_left(out[-2], out[-1], p):
                 out.pop()
             out.append(p)
         return out[:-1]
