@@ -9,6 +9,7 @@ nav:
   - Results: results.md
   - Training: training.md
   - The simulator: simulator.md
+  - Objects beyond boxes: objects.md
   - Metrics: metrics.md
   - On your own robot: robots.md
   - Serving the policy: serve.md
