@@ -9,6 +9,10 @@ __version__ = "0.1.0"
 register(id="pushgrasp/Clutter-v1", entry_point="pushgrasp.env:ClutterEnv")
 # One id per scene family (pushgrasp.sim.families); Clutter-v1 is the pile family. The version
 # history is in ClutterEnv's docstring (v1: the contact physics of a real gripper).
-for _family in ("Pile", "Dense", "Packed", "Tight", "Mixture"):
-    register(id=f"pushgrasp/{_family}-v1", entry_point="pushgrasp.env:make_family_env",
-             kwargs={"family": _family.lower()})
+# Shapes-v1: VPG's toy shapes; Novel-v1: novel training objects; NovelHeldout-v1: the held-out
+# novel objects (evaluation only). These three hold 12 objects unless num_objects is given.
+for _id, _family in (("Pile", "pile"), ("Dense", "dense"), ("Packed", "packed"),
+                     ("Tight", "tight"), ("Mixture", "mixture"), ("Shapes", "shapes"),
+                     ("Novel", "novel"), ("NovelHeldout", "novel-heldout")):
+    register(id=f"pushgrasp/{_id}-v1", entry_point="pushgrasp.env:make_family_env",
+             kwargs={"family": _family})

@@ -120,11 +120,32 @@ class GripperConfig:
 
 CAMERAS = ("exact", "projected", "projected-noisy")
 """How the observation's heightmap is made (SimConfig.camera)."""
-GENERATED_FAMILIES = ("pile", "dense", "packed", "tight")
+BOX_FAMILIES = ("pile", "dense", "packed", "tight")
+"""The families of boxes (the shipped weights were trained on these)."""
+GENERATED_FAMILIES = (*BOX_FAMILIES, "shapes", "novel")
 """The families a mixture draws from, in the order of SimConfig.mixture_weights."""
-SCENE_FAMILIES = (*GENERATED_FAMILIES, "mixture")
+HELDOUT_FAMILIES = ("novel-heldout",)
+"""Families for evaluation only: no training stage accepts them (check_training_family)."""
+SCENE_FAMILIES = (*GENERATED_FAMILIES, "mixture", *HELDOUT_FAMILIES)
 """Scene families (pushgrasp.sim.families): loose piles, VPG-like dense piles, packed
-clusters, tight clusters that no grasp can open, and a per-episode mixture for training."""
+clusters, tight clusters that no grasp can open, VPG's toy shapes, novel training objects, a
+per-episode mixture for training, and the held-out novel objects (test only)."""
+OBJECT_FAMILY_OBJECTS = 12
+"""Default object count of the shapes, novel and novel-heldout families (family_num_objects;
+--objects / num_objects overrides it). VPG trains and tests with 10 objects on a 0.448 m square;
+the same density on our 0.5 m workspace is 10 × (0.5 / 0.448)² = 12.5 objects. The shapes are up
+to 10 cm long, several times a 2–5 cm block's volume, so 25 of them would heap far above a block
+pile."""
+FAMILY_OBJECTS = {"shapes": OBJECT_FAMILY_OBJECTS, "novel": OBJECT_FAMILY_OBJECTS,
+                  "novel-heldout": OBJECT_FAMILY_OBJECTS}
+"""Families whose default object count is not SimConfig.num_objects (25 blocks)."""
+
+
+def family_num_objects(family: str, num_objects: int | None = None) -> int | None:
+    """Objects per scene of `family` when it is chosen by name (a Gymnasium id, --family,
+    a table suite): num_objects if given, else the family's default (FAMILY_OBJECTS), else
+    None (SimConfig.num_objects applies)."""
+    return num_objects if num_objects is not None else FAMILY_OBJECTS.get(family)
 
 
 @dataclass(frozen=True)
@@ -179,9 +200,12 @@ class SimConfig:
     """A block farther than this from the origin means the physics blew up."""
     scene_family: str = "pile"
     """How scenes are made: one of SCENE_FAMILIES (see pushgrasp.sim.families)."""
-    mixture_weights: tuple[float, float, float, float] = (0.15, 0.25, 0.3, 0.3)
-    """Probabilities of pile, dense, packed and tight scenes in the ``mixture`` family
-    (training); tight clusters are where the push agent has work to do."""
+    mixture_weights: tuple[float, ...] = (0.15, 0.25, 0.3, 0.3, 0.0, 0.0)
+    """Probabilities of pile, dense, packed, tight, shapes and novel scenes in the ``mixture``
+    family (training); tight clusters are where the push agent has work to do. shapes and
+    novel have weight 0 by default, so the mixture's draws are those of the box-only mixture
+    the shipped weights were trained on (trailing zeros leave NumPy's choice unchanged); four
+    weights are accepted too and mean the box families only."""
     dense_max_side: float = 0.08
     """Longest block side of a dense scene (at most one side per block exceeds block_max_side)."""
     dense_square: float = 0.25
@@ -266,11 +290,12 @@ class SimConfig:
                               f"got {self.scene_family!r}")
         w = self.mixture_weights
         n = len(GENERATED_FAMILIES)
-        if (not isinstance(w, (tuple, list)) or len(w) != n
+        if (not isinstance(w, (tuple, list)) or len(w) not in (len(BOX_FAMILIES), n)
                 or any(not _is_real(x) or not math.isfinite(x) or x < 0 for x in w)
                 or sum(w) <= 0):
             raise ConfigError(f"sim.mixture_weights must be {n} finite non-negative numbers "
-                              f"({', '.join(GENERATED_FAMILIES)}) with a positive sum, got {w}")
+                              f"({', '.join(GENERATED_FAMILIES)}; or the first "
+                              f"{len(BOX_FAMILIES)}) with a positive sum, got {w}")
         if not isinstance(self.randomize_physics, bool):
             raise ConfigError(f"sim.randomize_physics must be true or false, got "
                               f"{self.randomize_physics!r}")
@@ -382,6 +407,14 @@ def check_training_seeds(first: int, count: int = 1, name: str = "seed_start") -
         raise ConfigError(f"{name}: training seeds {span} must lie in the training range "
                           f"[{TRAIN_SEED_START}, {VALIDATION_SEED_START}) (validation seeds "
                           f"start at {VALIDATION_SEED_START}, test seeds at {TEST_SEED_START})")
+
+
+def check_training_family(family: str, name: str = "scene_family") -> None:
+    """ConfigError unless `family` may be trained on: the held-out families
+    (HELDOUT_FAMILIES) are for evaluation only, so that no training run sees their objects."""
+    if family in HELDOUT_FAMILIES:
+        raise ConfigError(f"{name}: {family!r} is a held-out test family (evaluation only); "
+                          f"train on {', '.join(GENERATED_FAMILIES)} or mixture")
 
 
 def replace(cfg, **changes):

@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pushgrasp.config import GRASP, PUSH, EpisodeConfig, SimConfig
+from pushgrasp.config import GRASP, PUSH, EpisodeConfig, SimConfig, family_num_objects
 from pushgrasp.geometry import world_to_pixel_index
 from pushgrasp.sim import primitives
 from pushgrasp.sim.drawing import draw_gripper
@@ -55,10 +55,13 @@ def _primitive(value) -> int:
     return int(v)
 
 
-def make_family_env(family: str, sim: SimConfig | None = None, **kwargs) -> ClutterEnv:
-    """A ClutterEnv whose scenes come from `family` (the entry point of pushgrasp/<Family>-v1)."""
+def make_family_env(family: str, sim: SimConfig | None = None, num_objects: int | None = None,
+                    **kwargs) -> ClutterEnv:
+    """A ClutterEnv whose scenes come from `family` (the entry point of pushgrasp/<Family>-v1),
+    with the family's default object count unless num_objects is given
+    (config.family_num_objects)."""
     sim = dataclasses.replace(sim or SimConfig(), scene_family=family)
-    return ClutterEnv(sim=sim, **kwargs)
+    return ClutterEnv(num_objects=family_num_objects(family, num_objects), sim=sim, **kwargs)
 
 
 class ClutterEnv(gym.Env):

@@ -117,13 +117,11 @@ def save_summary(first: np.ndarray, last: np.ndarray, text: str, path: str) -> s
 
 def family_strip(family: str, seeds: list[int], path: str) -> str:
     """Colour top views of the scenes of `family` at `seeds`, side by side, in one PNG."""
-    import dataclasses
-
     from PIL import Image
 
-    from pushgrasp.env import ClutterEnv
+    from pushgrasp.env import make_family_env
 
-    env = ClutterEnv(sim=dataclasses.replace(SimConfig(), scene_family=family))
+    env = make_family_env(family)
     views = []
     for s in seeds:
         env.reset(seed=int(s))

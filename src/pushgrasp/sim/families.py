@@ -15,19 +15,35 @@
   than the opening laid face to face, and a grid pressed against a row of books; gaps
   0–``TIGHT_MAX_GAP`` (2 mm), random yaws, plus 0–2 loose blocks; how they reach the table: placed
   exactly on the table, then settled
-* ``mixture`` — blocks: one of the four above per episode, drawn with ``mixture_weights`` (pile,
-  dense, packed, tight); how they reach the table: as that family
+* ``shapes`` — objects: VPG's eight toy-block shapes (cube, brick, bar, slab, triangular prism,
+  arch, half-cylinder, cylinder) with randomised dimensions (`sim.shapes.sample_shapes`), each
+  kind equally likely; how they reach the table: dropped into a pile as the ``pile`` blocks
+* ``novel`` — objects: training objects only, each one half the time a vendored random_urdfs
+  object whose number does not end in 0 (`sim.novel.train_objects`) and otherwise a generated
+  polytope or compound (`sim.novel.sample_generated`); how they reach the table: as ``shapes``
+* ``novel-heldout`` — objects: distinct held-out random_urdfs objects (numbers ending in 0,
+  `sim.novel.heldout_objects`), for evaluation only (config.check_training_family refuses it in
+  every training stage); how they reach the table: as ``shapes``
+* ``mixture`` — one of pile, dense, packed, tight, shapes and novel per episode, drawn with
+  ``mixture_weights`` (shapes and novel have weight 0 by default); as that family
+
+The three object families hold ``num_objects`` objects; chosen by name (a Gymnasium id,
+``--family``, a table suite) they default to config.OBJECT_FAMILY_OBJECTS (12;
+config.family_num_objects).
 
 Every family is deterministic per seed: all randomness comes from the generator `reset` is given.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from pushgrasp.config import GENERATED_FAMILIES, SCENE_FAMILIES, SimConfig
+from pushgrasp.sim import novel, shapes
+from pushgrasp.sim.objects import ObjectSpec, parse_object
 
 PACKED_MIN_BLOCKS = 10
 PACKED_MAX_BLOCKS = 25
@@ -327,5 +343,57 @@ def tight_layout(cfg: SimConfig, rng: np.random.Generator) -> Layout:
     return laid.layout(tuple(kinds))
 
 
-__all__ = ["SCENE_FAMILIES", "Layout", "blocked", "choose_family", "dense_half_sizes",
-           "packed_layout", "tight_layout"]
+# --------------------------------------------------------------------------- objects
+OBJECT_FAMILIES = ("shapes", "novel", "novel-heldout")
+"""Families of objects other than boxes (sim.objects), dropped into a pile."""
+NOVEL_VENDORED_SHARE = 0.5
+"""Chance that an object of a ``novel`` scene is a vendored random_urdfs training object (else
+a generated one)."""
+
+
+@functools.cache
+def _table(split: str) -> dict[str, dict]:
+    """The vendored objects of one split ("train" or "heldout"), read once per process."""
+    return novel.train_objects() if split == "train" else novel.heldout_objects()
+
+
+@functools.cache
+def _vendored(split: str, key: str) -> ObjectSpec:
+    """One vendored random_urdfs object, parsed once per process (its hulls are the slow part)."""
+    return _parse(_table(split)[key], f"random_urdfs {key}", f"novel {split} object {key}")
+
+
+def _vendored_keys(split: str) -> tuple[str, ...]:
+    return tuple(sorted(_table(split)))
+
+
+def _parse(d: dict, name: str, where: str) -> ObjectSpec:
+    return parse_object({**d, "name": name}, where=where)
+
+
+def object_specs(family: str, cfg: SimConfig, rng: np.random.Generator) -> list[ObjectSpec]:
+    """The cfg.num_objects objects (without poses) of one scene of an object family; every
+    draw comes from rng."""
+    n = cfg.num_objects
+    if family == "shapes":
+        return [_parse(d, f"shape {i}", f"shapes object {i}")
+                for i, d in enumerate(shapes.sample_shapes(n, rng))]
+    if family == "novel":
+        keys, out = _vendored_keys("train"), []
+        for i in range(n):
+            if rng.random() < NOVEL_VENDORED_SHARE:
+                out.append(_vendored("train", keys[int(rng.integers(len(keys)))]))
+            else:
+                out.append(_parse(novel.sample_generated(rng), f"generated {i}",
+                                  f"novel generated object {i}"))
+        return out
+    if family == "novel-heldout":
+        keys = _vendored_keys("heldout")
+        picked = rng.choice(len(keys), size=min(n, len(keys)), replace=False)
+        return [_vendored("heldout", keys[int(k)]) for k in picked]
+    raise ValueError(f"{family!r} is not an object family; those are "
+                     f"{', '.join(OBJECT_FAMILIES)}")
+
+
+__all__ = ["OBJECT_FAMILIES", "SCENE_FAMILIES", "Layout", "blocked", "choose_family",
+           "dense_half_sizes", "object_specs", "packed_layout", "tight_layout"]

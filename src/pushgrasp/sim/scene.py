@@ -14,7 +14,14 @@ import mujoco
 import numpy as np
 
 from pushgrasp.config import SimConfig, replace
-from pushgrasp.sim.families import choose_family, dense_half_sizes, packed_layout, tight_layout
+from pushgrasp.sim.families import (
+    OBJECT_FAMILIES,
+    choose_family,
+    dense_half_sizes,
+    object_specs,
+    packed_layout,
+    tight_layout,
+)
 from pushgrasp.sim.objects import ObjectSpec, body_xml
 from pushgrasp.sim.physics import ContactPhysics, episode_physics
 from pushgrasp.sim.raycast import PartTable, Posed
@@ -215,6 +222,8 @@ class Scene:
             rgb = BlockSet.sample(replace(self.cfg, num_objects=len(layout.half_sizes)), rng).rgb
             blocks, poses = BlockSet(layout.half_sizes, rgb), layout.poses
             self.layout = layout
+        elif self.family in OBJECT_FAMILIES:
+            objects = object_specs(self.family, self.cfg, rng)
         if objects is None:
             self.blocks = blocks if blocks is not None else BlockSet.sample(self.cfg, rng)
             self._build(build_mjcf(self.cfg, self.blocks, self.physics), "block",

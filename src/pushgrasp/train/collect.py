@@ -32,7 +32,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushgrasp.config import TRAIN_SEED_START, ConfigError, SimConfig, check_training_seeds
+from pushgrasp.config import (
+    TRAIN_SEED_START,
+    ConfigError,
+    SimConfig,
+    check_training_family,
+    check_training_seeds,
+)
 
 DATA_KEYS = ("heightmap", "pixel", "yaw", "seed", "meta")
 BLOCKED_KEYS = ("blocked_heightmap", "blocked_pixel", "blocked_yaw")
@@ -70,6 +76,7 @@ class CollectConfig:
         if self.episodes <= 0:
             raise ConfigError(f"episodes must be positive, got {self.episodes}")
         check_training_seeds(self.seed_start, self.episodes)
+        check_training_family(self.scene_family)  # no held-out objects
         if self.workers <= 0:
             raise ConfigError(f"workers must be positive, got {self.workers}")
         from pushgrasp.executors import EXECUTORS

@@ -33,6 +33,7 @@ from pushgrasp.config import (
     PATCH_SIZE,
     ConfigError,
     SimConfig,
+    check_training_family,
     check_training_seeds,
 )
 from pushgrasp.models.grasp import GraspNets, normalize_heights
@@ -96,6 +97,7 @@ class GraspRLConfig:
             raise ConfigError(f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
         # An episode grasps at least once, so the run draws at most `grasps` scenes.
         check_training_seeds(self.seed_start, max(self.grasps, 1))
+        check_training_family(self.scene_family)  # no held-out objects
         return self
 
 

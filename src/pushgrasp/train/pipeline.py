@@ -7,6 +7,8 @@ import dataclasses
 import time
 from pathlib import Path
 
+from pushgrasp.config import check_training_family
+
 
 def _train_vpg_variants(steps: int, family: str, out_dir: str, command: str,
                         camera: str = "exact") -> dict:
@@ -46,6 +48,7 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     from pushgrasp.train.pretrain import PretrainConfig, run_pretrain
     from pushgrasp.weights import save_card
 
+    check_training_family(family, "--family")  # before any stage starts
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     cmd = command

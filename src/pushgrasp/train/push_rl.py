@@ -40,6 +40,7 @@ from pushgrasp.config import (
     PATCH_SIZE,
     ConfigError,
     SimConfig,
+    check_training_family,
     check_training_seeds,
 )
 from pushgrasp.eval.metrics import action_efficiency, grasp_success
@@ -103,6 +104,7 @@ class PushRLConfig:
         if self.horizon <= 0 or self.pushes < 0 or self.batch_size <= 0:
             raise ConfigError("train push: horizon and batch_size must be positive, pushes ≥ 0")
         check_training_seeds(self.seed_start, self.max_episodes)  # one scene per episode
+        check_training_family(self.scene_family)  # no held-out objects
         if self.checkpoint_every < 0:
             raise ConfigError(f"checkpoint_every must be ≥ 0, got {self.checkpoint_every}")
         return self

@@ -72,7 +72,12 @@ from pushgrasp.baselines.vpg.policy import (
     candidate_masks,
     scene_changed,
 )
-from pushgrasp.config import ConfigError, SimConfig, check_training_seeds
+from pushgrasp.config import (
+    ConfigError,
+    SimConfig,
+    check_training_family,
+    check_training_seeds,
+)
 from pushgrasp.train.checkpoint import load_optimizer, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, vpg_fields
 from pushgrasp.train.run import RunState
@@ -134,6 +139,7 @@ class VPGTrainConfig:
         if self.num_objects <= 0:
             raise ConfigError(f"num_objects must be positive, got {self.num_objects}")
         check_training_seeds(self.seed_start, self.steps)  # an episode takes ≥ 1 action
+        check_training_family(self.scene_family)  # no held-out objects
         if not 0.0 <= self.gamma < 1.0:
             raise ConfigError(f"gamma must be within [0, 1), got {self.gamma}")
         if self.optimizer not in ("adam", "sgd"):
