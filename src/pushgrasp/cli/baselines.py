@@ -129,12 +129,13 @@ def _add_table(subparsers) -> None:
     s = subparsers.add_parser("table", help="Table 1: every policy on the same test scenes, "
                                             "beside the published figures")
     s.add_argument("--episodes", type=int, default=100, help="episodes per row")
-    s.add_argument("--suite", default="pile", metavar="pile|dense|packed|challenging|PATH",
+    s.add_argument("--suite", default="pile", metavar="SUITE|PATH",
                    help="scene family (pile, dense, packed, tight; random = pile), challenging, "
-                        "or a "
+                        "shapes, vpg-cases (VPG's 11 test cases), novel-heldout, or a "
                         "folder of scene JSON files cycled in sorted order (default %(default)s)")
     s.add_argument("--workers", type=int, help="worker processes (default: all cores)")
-    s.add_argument("--objects", type=int, help="blocks per random scene (default 25)")
+    s.add_argument("--objects", type=int, help="blocks per random scene (default 25; 12 "
+                                               "for shapes and novel-heldout)")
     s.add_argument("--rows", help="comma-separated policy keys to run (default: all rows)")
     s.add_argument("--out", default="results/table", help="folder for table.md/.csv/.json/.png")
     s.add_argument("--cards", action="store_true",

@@ -151,7 +151,7 @@ def evaluation_jobs(episodes: int, seed_start: int = TEST_SEED_START, *, family:
     seed_start. Scene files are all read and validated here, before any episode runs (a bad
     one is a ValueError naming the file and the field). `suite` overrides the name reported."""
     from pushgrasp import scenes as arrangements
-    from pushgrasp.config import ConfigError, SimConfig, replace
+    from pushgrasp.config import ConfigError, SimConfig, family_num_objects, replace
 
     given = {k: v for k, v in (("--family", family), ("--layout", layout), ("--scenes", scenes))
              if v is not None}
@@ -164,6 +164,9 @@ def evaluation_jobs(episodes: int, seed_start: int = TEST_SEED_START, *, family:
     sim = env_kwargs.get("sim") or SimConfig()
     if family is not None:  # SimConfig.validate refuses an unknown family
         env_kwargs["sim"] = replace(sim, scene_family=family).validate()
+        count = family_num_objects(family, env_kwargs.get("num_objects"))
+        if count is not None:  # the family's default object count unless --objects
+            env_kwargs["num_objects"] = count
         return Jobs(suite or family, seeds, env_kwargs)
     if layout is None and scenes is None:
         return Jobs(suite or sim.scene_family, seeds, env_kwargs)
@@ -171,11 +174,12 @@ def evaluation_jobs(episodes: int, seed_start: int = TEST_SEED_START, *, family:
         raise ConfigError("--objects does not apply to scene files: each arrangement fixes its "
                           "blocks")
     if layout is not None:
-        if layout not in arrangements.names():
+        path = arrangements.shipped_path(layout)
+        if path is None:
             raise ConfigError(f"no shipped arrangement is named {layout!r}; shipped: "
-                              f"{', '.join(arrangements.names())}")
-        loaded = [(str(arrangements.SCENES_DIR / f"{layout}.json"),
-                   arrangements.load(layout, sim=sim))]
+                              f"{', '.join(arrangements.names())} and VPG's cases "
+                              f"{', '.join(arrangements.case_names())}")
+        loaded = [(str(path), arrangements.load(layout, sim=sim))]
     else:
         loaded = arrangements.load_path(scenes, sim=sim)
     cycle = [loaded[i % len(loaded)] for i in range(episodes)]

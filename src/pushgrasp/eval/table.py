@@ -25,6 +25,11 @@ figures come from *other simulators* and other object sets — the paper's (25 b
 (30 objects, its own metric variant) — and are printed beside each row, labelled as such, for
 orientation only.
 
+Object suites: ``shapes`` (VPG's toy shapes, 12 per scene unless ``--objects``) and
+``novel-heldout`` (the held-out novel objects) are scene families; ``vpg-cases`` cycles through
+VPG's 11 test cases (``scenes/vpg_cases``; 33 episodes give 3 per case). The box oracles' rows
+are skipped there with the reason (`boxes_only`, BOX_ONLY_POLICIES).
+
 Suites (``--suite``): ``pile``, ``dense`` and ``packed`` run the test seeds
 (``evaluate.test_seeds``) on scenes of that family (``SimConfig.scene_family``; ``random`` is
 an alias of ``pile``, today's random drops); ``challenging`` cycles through the hand-designed
@@ -114,9 +119,13 @@ def availability(row: Row) -> str | None:
 
 
 # --------------------------------------------------------------------------- suites
-SUITES = ("pile", "dense", "packed", "tight", "challenging")
+SUITES = ("pile", "dense", "packed", "tight", "challenging", "shapes", "vpg-cases",
+          "novel-heldout")
 """The named suites of the table (any scene family of SimConfig is accepted too)."""
 SUITE_ALIASES = {"random": "pile"}
+BOX_ONLY_POLICIES = {"oracle": "the ground-truth box oracle reads box half sizes",
+                     "oracle-free": "the free-side oracle reads box half sizes"}
+"""Rows that run on box scenes only, with the reason they are skipped on other objects."""
 
 
 def suite_jobs(suite: str, episodes: int, objects: int | None = None) -> Jobs:
@@ -131,10 +140,32 @@ def suite_jobs(suite: str, episodes: int, objects: int | None = None) -> Jobs:
     if suite == "challenging":
         return evaluation_jobs(episodes, scenes=scenes.SCENES_DIR, env_kwargs=env_kwargs,
                                suite=suite)
+    if suite == "vpg-cases":  # episode i: case i mod 11, so 33 episodes give 3 per case
+        return evaluation_jobs(episodes, scenes=scenes.VPG_CASES_DIR, env_kwargs=env_kwargs,
+                               suite=suite)
     if not os.path.isdir(suite):
         raise ValueError(f"suite must be {', '.join(SUITES)} or a folder of scene JSON files, "
                          f"got {suite!r}")
     return evaluation_jobs(episodes, scenes=suite, env_kwargs=env_kwargs)
+
+
+def _is_box(d: dict) -> bool:
+    """Whether a format-2 object dict is a plain block (one centred box part, no density)."""
+    parts = d.get("parts", [])
+    return (len(parts) == 1 and parts[0].get("type") == "box" and "density" not in d
+            and not any(k in parts[0] for k in ("pos", "quat")))
+
+
+def boxes_only(jobs: Jobs) -> bool:
+    """Whether every scene of these episodes holds blocks only (what the box oracles need)."""
+    from pushgrasp.config import BOX_FAMILIES, SimConfig
+
+    if jobs.scenes:
+        return all(_is_box(d) for s in jobs.scenes.values() for d in s.get("objects", []))
+    sim = jobs.env_kwargs.get("sim") or SimConfig()
+    if sim.scene_family == "mixture":
+        return not any(sim.mixture_weights[len(BOX_FAMILIES):])
+    return sim.scene_family in BOX_FAMILIES
 
 
 def challenging_jobs(episodes: int) -> list[tuple[int, dict]]:
@@ -183,6 +214,8 @@ def run_rows(episodes: int, suite: str = "pile", workers: int | None = None,
                 "policy_kwargs": row.kwargs,
                 "published": published.__dict__ if published else None}
         reason = availability(row)
+        if reason is None and row.policy in BOX_ONLY_POLICIES and not boxes_only(jobs):
+            reason = f"skipped on non-box objects: {BOX_ONLY_POLICIES[row.policy]}"
         if reason is not None:
             results.append({**base, "available": False, "reason": reason})
             continue
@@ -237,9 +270,10 @@ def _published_text(p: dict | None) -> str:
 
 def to_markdown(results: list[dict], suite: str, episodes: int, objects,
                 arrangements: bool = False) -> str:
-    from pushgrasp.config import SimConfig
+    from pushgrasp.config import SimConfig, family_num_objects
 
-    n = "per arrangement" if arrangements else objects or SimConfig().num_objects
+    n = ("per arrangement" if arrangements
+         else family_num_objects(suite, objects) or SimConfig().num_objects)
     if suite == "packed" and not arrangements:
         n = f"10–{n} (packed clusters)"
     elif suite == "tight" and not arrangements:

@@ -55,9 +55,26 @@ import numpy as np
 SCENES_DIR = Path(__file__).resolve().parent
 
 
+VPG_CASES_DIR = SCENES_DIR / "vpg_cases"
+"""VPG's 11 simulated test cases (format 2; scripts/build_vpg_cases.py): the vpg-cases suite."""
+
+
 def names() -> list[str]:
-    """Names of the arrangements shipped with the package, sorted."""
+    """Names of the arrangements shipped with the package (the challenging suite), sorted."""
     return sorted(p.stem for p in SCENES_DIR.glob("*.json"))
+
+
+def case_names() -> list[str]:
+    """Names of VPG's test cases (vpg_case_00 … vpg_case_10), sorted."""
+    return sorted(p.stem for p in VPG_CASES_DIR.glob("*.json"))
+
+
+def shipped_path(name: str) -> Path | None:
+    """The file of a shipped arrangement or VPG case by name, or None."""
+    for folder in (SCENES_DIR, VPG_CASES_DIR):
+        if (folder / f"{name}.json").is_file():
+            return folder / f"{name}.json"
+    return None
 
 
 def _numbers(block: dict, key: str, n: int, where: str, what: str, hint: str = "") -> np.ndarray:
@@ -405,15 +422,16 @@ def load(name_or_path, workspace_size: float | None = None, sim=None) -> dict:
     if p.is_dir():
         raise ValueError(f"scene {str(p)!r} is a folder; give one scene file")
     if not p.suffix:
-        p = SCENES_DIR / f"{name_or_path}.json"
+        p = shipped_path(str(name_or_path)) or SCENES_DIR / f"{name_or_path}.json"
     if not p.is_file():
-        raise ValueError(f"scene {str(name_or_path)!r} not found; shipped: {', '.join(names())}")
+        raise ValueError(f"scene {str(name_or_path)!r} not found; shipped: {', '.join(names())}"
+                         f" and VPG's cases {case_names()[0]} … {case_names()[-1]}")
     try:
         with open(p) as f:
             scene = json.load(f)
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"scene file {str(p)!r} is not valid JSON: {err}") from None
-    where = p.name if p.parent == SCENES_DIR else str(p)
+    where = p.name if p.parent in (SCENES_DIR, VPG_CASES_DIR) else str(p)
     return validate(scene, where=where, workspace_size=workspace_size, sim=sim,
                     base_dir=p.resolve().parent)
 
