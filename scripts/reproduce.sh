@@ -61,7 +61,7 @@ done
   --push-run results/training/push_rl_v6_history.json --push-out docs/fig3c_push_training.png
 "$PG" benchmark --out results/benchmark.json
 "$PG" latency --decisions 30 --out results/latency.json
-for f in pile dense packed tight; do
+for f in pile dense packed tight shapes novel novel-heldout; do
   "$PG" scenes --family "$f" --out "docs/scenes/family_$f.png"
 done
 "$PG" explain --policy full --family packed --seed 1000002 --out docs/fig4_decisions.png
