@@ -39,6 +39,9 @@ ALLOWED = {
     ("env.py", 0.25): "the push arrow's head length (a quarter of the push)",
     ("eval/drawing.py", 0.25): "the push arrow's head length (a quarter of the push)",
     ("sim/drawing.py", 0.25): "the push arrow's head length (a quarter of the push)",
+    ("sim/novel.py", 0.7): "a random sphere's largest radius (arbitrary units, before scaling)",
+    ("sim/part_points.py", 0.25): "the ¼ of the rotation-matrix-to-quaternion formula",
+    ("sim/shapes.py", 0.005): "FIT_MARGIN (a shape's width below the opening)",
 }
 """(module, literal) → what it is there; the module path relative to pushgrasp/."""
 

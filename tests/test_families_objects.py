@@ -101,10 +101,10 @@ def test_vpg_cases_suite_has_eleven_cases_three_episodes_each():
     assert scenes.load("vpg_case_00")["name"]  # --scene NAME finds a case
 
 
-def test_table_skips_the_box_oracles_on_objects_with_a_reason():
+def test_table_skips_the_box_only_oracle_on_objects_with_a_reason():
     from pushgrasp.eval.table import run_rows
 
-    (row,) = run_rows(1, "shapes", rows=["oracle"], progress=False)
+    (row,) = run_rows(1, "shapes", rows=["oracle-free"], progress=False)
     assert not row["available"] and "non-box" in row["reason"]
 
 
