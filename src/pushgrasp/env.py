@@ -94,8 +94,9 @@ class ClutterEnv(gym.Env):
     ``dense`` (25 boxes of 2–8 cm dropped into a 25 cm square), ``packed`` (rows, grids and
     slabs laid edge to edge with 0–5 mm gaps at random yaws, plus a few loose blocks; placed,
     then settled), ``tight`` (flush grids of cubes and rows of books in which no block has a
-    clear antipodal grasp until something is pushed) or ``mixture`` (one of the four per
-    episode, ``sim.mixture_weights``); see `sim.families`. ``reset(options={"scene":
+    clear antipodal grasp until something is pushed), ``shapes``, ``novel`` and ``novel-heldout``
+    (12 of VPG's shapes, novel training or held-out objects, dropped into a pile) or ``mixture``
+    (one family per episode, ``sim.mixture_weights``); see `sim.families`. ``reset(options={"scene":
     {"half_sizes": ..., "poses": ..., "rgb": ...}})`` places given blocks instead; a malformed
     scene, a block outside the workspace, two overlapping blocks or a block whose smallest side
     does not fit between the open fingers is a ValueError (`scenes.validate_options`, the
