@@ -294,8 +294,9 @@ class ClutterEnv(gym.Env):
     def block_truth(self) -> dict:
         """Ground truth of the blocks on the table (for oracles and reward functions). For
         objects other than blocks: the same keys, ``yaw`` the narrowest width's direction (1°
-        steps), ``half_sizes`` None (the antipodal oracle is for boxes), ``top_view`` cast
-        against every part."""
+        steps), ``half_sizes`` None (no box test applies), ``top_view`` cast against every
+        part, and for the any-shape antipodal oracle ``pos`` (K, 3) and ``objects`` (the K
+        ObjectSpecs, object frames at pos and rot)."""
         ids = np.flatnonzero(self.scene.active)
         if not self.scene.boxes_only:
             return self._object_truth(ids)
@@ -312,7 +313,8 @@ class ClutterEnv(gym.Env):
         return {"ids": ids, "pixel": world_to_pixel_index(pos[:, :2], self.sim_cfg),
                 "xy": pos[:, :2], "yaw": (yaw + np.pi / 2) % np.pi - np.pi / 2,
                 "height": scene.block_tops()[ids], "half_sizes": None, "rot": rot,
-                "top_view": self.camera.top_objects(scene.active_parts(), ids)}
+                "top_view": self.camera.top_objects(scene.active_parts(), ids),
+                "pos": pos, "objects": tuple(scene.objects[i] for i in ids)}
 
     def _info(self, grasp_success: bool, primitive, end_reason=None, sim_error=None) -> dict:
         c = self._counts

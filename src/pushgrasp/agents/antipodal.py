@@ -94,3 +94,36 @@ def alone_between_fingers(heightmap: np.ndarray, top_view: np.ndarray, block: in
         other = on & (top_view[rr, cc] != block) & (top_view[rr, cc] >= 0)
         out[k] = ~(other & (hm[rr, cc] > tip[:, None])).any(axis=1)
     return out
+
+
+def pad_grasps(hulls, xy: np.ndarray, tips: np.ndarray, yaws: np.ndarray, cfg: SimConfig,
+               mu: float = ANTIPODAL_MU, pad_width: float | None = None,
+               pad_height: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(ok, angle), each (A, P): the antipodal test on an object of any convex parts (its world
+    hulls, `agents.pad_contact`) for grasps closing at each yaw through each world point xy
+    (P, 2), fingertips at tips (P,). Each pad covers finger_width (pad_width) across the closing
+    line and from the tip up finger_length (pad_height); where it first touches the object, some
+    facet normal must lie inside the friction cone at mu (angle: the larger of the two sides'
+    angles to their nearest normal, π where a pad touches nothing), and the object's extent
+    between the two contacts must fit the opening with FIT_MARGIN each side."""
+    from pushgrasp.agents.pad_contact import object_contact
+
+    g = cfg.gripper
+    half_w = (g.finger_width if pad_width is None else pad_width) / 2
+    z_lo = np.asarray(tips, dtype=np.float64)
+    z_hi = z_lo + (g.finger_length if pad_height is None else pad_height)
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    ok = np.zeros((len(yaws), len(xy)), dtype=bool)
+    angle = np.full((len(yaws), len(xy)), np.pi)
+    for k, th in enumerate(np.asarray(yaws, dtype=np.float64)):
+        u = np.array([np.cos(th), np.sin(th), 0.0])
+        v = np.array([-u[1], u[0], 0.0])
+        t0 = xy @ v[:2]
+        reach, cos = zip(*(object_contact(hulls, d, v, t0 - half_w, t0 + half_w, z_lo, z_hi)
+                           for d in (u, -u)))
+        worst = np.minimum(*cos)
+        touched = np.isfinite(reach[0]) & np.isfinite(reach[1]) & np.isfinite(worst)
+        angle[k] = np.where(touched, np.arccos(np.clip(worst, -1.0, 1.0)), np.pi)
+        fits = reach[0] + reach[1] <= g.max_opening - 2 * FIT_MARGIN
+        ok[k] = touched & fits & (angle[k] <= cone_angle(mu))
+    return ok, angle

@@ -66,16 +66,16 @@ class FreeSideOraclePolicy(OraclePolicy):
 
     def scores(self, obs: dict, info: dict) -> tuple[np.ndarray, np.ndarray]:
         """(clear, good): (A, H, W) robustness of each clear grasp (0 where not clear), and
-        (B, A) whether each block's grasp at each tested yaw is antipodal."""
+        (B, A) whether each block's grasp at each tested yaw is antipodal (None in a scene of
+        other objects, whose test depends on the pixel: `object_grasps`)."""
         from pushgrasp.agents import antipodal, clearance
 
         blocks = info["blocks"]
-        if blocks.get("half_sizes") is None:
-            raise ValueError(f"the {self.name} oracle's antipodal test is for boxes; this scene "
-                             f"holds other objects (use the 'oracle' policy, or a learnt one)")
         hm = np.asarray(obs["heightmap"], dtype=np.float32)
         clear = clearance.clear_maps(hm, self.cfg)
         score = np.where(clear, clearance.robustness(clear), 0.0)
+        if blocks.get("half_sizes") is None:  # objects of any parts: tested per pixel
+            return score, None
         good = antipodal.antipodal(blocks["rot"], blocks["half_sizes"], clearance.angles(),
                                    self.cfg, self.antipodal_mu)
         return score, good
@@ -84,6 +84,10 @@ class FreeSideOraclePolicy(OraclePolicy):
         """(B,) whether each block on the table has a clear antipodal grasp on its visible top."""
         score, good = self.scores(obs, info)
         top = info["blocks"]["top_view"]
+        if good is None:
+            hm = np.asarray(obs["heightmap"], dtype=np.float32)
+            return np.array([bool(self.object_grasps(hm, score, info["blocks"], i)[0].max() > 0)
+                             for i in range(len(info["blocks"]["ids"]))])
         return np.array([bool(np.any((top == i)[None] & good[i][:, None, None] & (score > 0)))
                          for i in range(len(good))])
 
@@ -92,6 +96,8 @@ class FreeSideOraclePolicy(OraclePolicy):
 
         blocks = info["blocks"]
         score, good = self.scores(obs, info)
+        if good is None:
+            return self._act_objects(obs, info, score)
         rows, cols = np.indices(score.shape[1:])
         off_face = antipodal.face_angles(blocks["rot"], clearance.angles()) / antipodal.cone_angle(
             self.antipodal_mu)
@@ -117,6 +123,58 @@ class FreeSideOraclePolicy(OraclePolicy):
             if best.max() > 0:
                 return self._pick(best, blocks["pixel"][i], rows, cols)
         return super().act(obs, info)  # nothing clear (or no block): the paper oracle's
+
+    def object_grasps(self, hm: np.ndarray, score: np.ndarray, blocks: dict,
+                      i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(best, penalty, centre) for object i of a scene of any parts: the robustness of each
+        clear grasp on its visible top that is antipodal (`antipodal.pad_grasps`, or the box
+        test for a box object) with no other object between the fingers, else 0 (A, H, W); the
+        face penalty FACE_WEIGHT × (angle to the contact normals / cone) there; and the pixel
+        of its volume centroid (its centre of mass at a uniform density)."""
+        from pushgrasp.agents import antipodal, clearance
+        from pushgrasp.agents.pad_contact import object_centroid, posed_hulls
+        from pushgrasp.geometry import pixel_to_world, world_to_pixel_index
+
+        spec, pos, rot = blocks["objects"][i], blocks["pos"][i], blocks["rot"][i]
+        centre = world_to_pixel_index((pos + rot @ object_centroid(spec))[None, :2], self.cfg)[0]
+        best, penalty = np.zeros_like(score), np.zeros(score.shape)
+        r, c = np.nonzero((blocks["top_view"] == i) & (score.max(axis=0) > 0))
+        if len(r) == 0:
+            return best, penalty, centre
+        yaws, cone = clearance.angles(), antipodal.cone_angle(self.antipodal_mu)
+        if spec.is_box:
+            ok = antipodal.antipodal(rot[None], spec.half_sizes[None], yaws, self.cfg,
+                                     self.antipodal_mu)[0][:, None].repeat(len(r), axis=1)
+            angle = antipodal.face_angles(rot[None], yaws)[0][:, None].repeat(len(r), axis=1)
+        else:
+            ok, angle = antipodal.pad_grasps(
+                posed_hulls(spec, pos, rot), pixel_to_world(np.c_[r, c], self.cfg),
+                clearance.tip_heights(hm[r, c], self.cfg), yaws, self.cfg, self.antipodal_mu)
+        if ok.any():
+            ok &= antipodal.alone_between_fingers(hm, blocks["top_view"], i, r, c, yaws,
+                                                  self.cfg)
+        best[:, r, c] = score[:, r, c] * ok
+        penalty[:, r, c] = FACE_WEIGHT * np.minimum(angle, np.pi) / cone
+        return best, penalty, centre
+
+    def _act_objects(self, obs: dict, info: dict, score: np.ndarray) -> dict:
+        """`act` on a scene of any parts: the same rules, the antipodal test per pixel."""
+        blocks = info["blocks"]
+        hm = np.asarray(obs["heightmap"], dtype=np.float32)
+        rows, cols = np.indices(score.shape[1:])
+        order = np.argsort(-blocks["height"])
+        self.found = True
+        centres = {}
+        for i in order:
+            best, penalty, centres[i] = self.object_grasps(hm, score, blocks, i)
+            if best.max() > 0:
+                return self._pick(best, centres[i], rows, cols, penalty)
+        self.found = False
+        for i in order:  # no antipodal grasp anywhere: the best clear one
+            best = np.where((blocks["top_view"] == i)[None], score, 0.0)
+            if best.max() > 0:
+                return self._pick(best, centres[i], rows, cols)
+        return super().act(obs, info)  # nothing clear (or no object): the paper oracle's
 
     @staticmethod
     def _pick(score: np.ndarray, centre, rows, cols, penalty=0.0) -> dict:
