@@ -49,14 +49,15 @@ def run_episode(env, policy, seed: int, on_step=None, options: dict | None = Non
         physics=info.get("physics"))
 
 
-def successful_grasps(env, policy, seed: int):
+def successful_grasps(env, policy, seed: int, options: dict | None = None):
     """Play one episode; return (heightmaps, pixels, yaws, actions, successful grasps, blocked):
     the heightmap before each successful grasp with its pixel and yaw — an oracle's training
     data (train/collect, and the executors' "collect" job). A grasp the oracle itself reported
     as a fallback (``policy.found`` False: no antipodal grasp was there, agents.oracle) is no
     label even when it held, so the labels teach only grasps that hold at a real friction;
     those states go to ``blocked`` instead, as (heightmaps, pixels, yaws) of the fallback grasps:
-    scenes where a grasp cannot hold, which teach the critic, and so the gate, when to push."""
+    scenes where a grasp cannot hold, which teach the critic, and so the gate, when to push.
+    options go to env.reset (a scene of given objects, say)."""
     hms, pix, yaws = [], [], []
     b_hms, b_pix, b_yaws = [], [], []
     seen = {}
@@ -75,5 +76,6 @@ def successful_grasps(env, policy, seed: int):
             pix.append(pixel)
             yaws.append(float(action["angle"][0]))
 
-    record = run_episode(env, policy, int(seed), on_step=after, before_step=before)
+    record = run_episode(env, policy, int(seed), on_step=after, before_step=before,
+                         options=options)
     return hms, pix, yaws, record.actions, record.successes, (b_hms, b_pix, b_yaws)
