@@ -51,6 +51,10 @@ class FreeSideOraclePolicy(OraclePolicy):
     `act` — collection then keeps no label from that step and records the scene as one where a
     grasp cannot hold — and the grasp is the best clear one, else the paper oracle's. Never
     pushes.
+
+    In a scene of objects other than boxes (``half_sizes`` None) the same rules hold with the
+    antipodal test of any convex parts, per pixel and tip height (`antipodal.pad_grasps`;
+    `object_grasps`); box-only scenes keep the box test, so their labels are as before.
     """
 
     name = "oracle-free"
