@@ -46,6 +46,24 @@ def cmd_benchmark(args) -> int:
     return 0
 
 
+def cmd_import_mesh(args) -> int:
+    from pushgrasp.sim.mesh_import import import_mesh
+
+    rgb = None
+    if args.rgb:
+        rgb = [float(v) for v in args.rgb.split(",")]
+        if len(rgb) != 3 or not all(0 <= v <= 1 for v in rgb):
+            raise ValueError(f"--rgb must be three numbers in [0, 1], got {args.rgb!r}")
+    print(f"splitting {args.mesh} into convex parts (CoACD) …", flush=True)
+    r = import_mesh(args.mesh, args.out, scale=args.scale, fit_width=args.fit_width,
+                    name=args.name, rgb=rgb, density=args.density, threshold=args.threshold,
+                    max_parts=args.max_parts)
+    ex = " × ".join(f"{100 * e:.1f}" for e in r.extent)
+    print(f"{len(r.part_files)} convex parts, {ex} cm (scale {r.scale:g})")
+    print(f"wrote {r.scene_file} (try: pushgrasp demo --scene {r.scene_file})")
+    return 0
+
+
 def add_commands(sub) -> None:
     p = sub.add_parser("scenes", help="pictures of a scene family: top views of a few seeds")
     p.add_argument("--family", required=True, choices=SCENE_FAMILIES)
@@ -59,3 +77,23 @@ def add_commands(sub) -> None:
     p.add_argument("--repeats", type=int, default=10, help="timed repeats per count")
     p.add_argument("--out", metavar="FILE.json", help="strict JSON file of the measurements")
     p.set_defaults(func=cmd_benchmark)
+
+    p = sub.add_parser("import-mesh", help="a mesh file (OBJ, STL, …) as a format-2 object: "
+                                           "convex parts by CoACD, scaled, centred, checked")
+    p.add_argument("mesh", help="the mesh file (z up)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="folder for NAME.json and meshes/ (created)")
+    size = p.add_mutually_exclusive_group()
+    size.add_argument("--scale", type=float, default=1.0,
+                      help="metres per file unit (default 1; 0.001 for millimetres)")
+    size.add_argument("--fit-width", type=float, metavar="M",
+                      help="scale so that the narrowest horizontal width is M metres")
+    p.add_argument("--name", help="object and file name (default: the mesh file's stem)")
+    p.add_argument("--rgb", metavar="R,G,B", help="colour, three numbers in [0, 1]")
+    p.add_argument("--density", type=float, help="kg/m³ (default: the episode's block density)")
+    from pushgrasp.sim.mesh_import import DEFAULT_THRESHOLD, MAX_PARTS
+
+    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
+                   help="CoACD concavity threshold (default %(default)s; lower: more parts)")
+    p.add_argument("--max-parts", type=int, default=MAX_PARTS, help="at most this many parts")
+    p.set_defaults(func=cmd_import_mesh)
