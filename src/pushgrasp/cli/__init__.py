@@ -41,7 +41,7 @@ OUTPUTS = {
     "demo": (("out", "dir"),), "evaluate": (("out", "file"),), "sweep": (("out", "dir"),),
     "explain": (("out", "file"),), "curves": (("out", "file"), ("push_out", "file")),
     "act": (("out", "file"), ("picture", "file")), "render-depth": (("out_dir", "dir"),),
-    "scenes": (("out", "file"),), "benchmark": (("out", "file"),),
+    "scenes": (("out", "file"),), "benchmark": (("out", "file"),), "import-mesh": (("out", "dir"),),
     "table": (("out", "dir"),), "latency": (("out", "file"),),
     "collect": (("out", "file"),), "pretrain": (("out", "file"), ("run_dir", "dir")),
     "train": (("out", "file"), ("run_dir", "dir")),

@@ -91,9 +91,9 @@ def add_commands(sub) -> None:
     p.add_argument("--name", help="object and file name (default: the mesh file's stem)")
     p.add_argument("--rgb", metavar="R,G,B", help="colour, three numbers in [0, 1]")
     p.add_argument("--density", type=float, help="kg/m³ (default: the episode's block density)")
-    from pushgrasp.sim.mesh_import import DEFAULT_THRESHOLD, MAX_PARTS
+    from pushgrasp.sim.mesh_import import CONCAVITY_THRESHOLD, MAX_PARTS
 
-    p.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
+    p.add_argument("--threshold", type=float, default=CONCAVITY_THRESHOLD,
                    help="CoACD concavity threshold (default %(default)s; lower: more parts)")
     p.add_argument("--max-parts", type=int, default=MAX_PARTS, help="at most this many parts")
     p.set_defaults(func=cmd_import_mesh)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_THRESHOLD = 0.05
+CONCAVITY_THRESHOLD = 0.05
 """CoACD's concavity threshold (its default): lower gives more, tighter pieces."""
 MAX_PARTS = 16
 """At most this many convex pieces (CoACD merges beyond it); more make a slow simulation."""
@@ -70,7 +70,7 @@ def read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
     return v, f
 
 
-def decompose(vertices, faces, threshold: float = DEFAULT_THRESHOLD,
+def decompose(vertices, faces, threshold: float = CONCAVITY_THRESHOLD,
               max_parts: int = MAX_PARTS, seed: int = 0) -> list[np.ndarray]:
     """Convex pieces (each an (N, 3) vertex array) of a mesh, by CoACD (deterministic per
     seed)."""
@@ -94,7 +94,7 @@ def _write_obj(path: Path, vertices: np.ndarray) -> None:
 
 def import_mesh(path, out_dir, scale: float = 1.0, fit_width: float | None = None,
                 name: str | None = None, rgb=None, density: float | None = None,
-                threshold: float = DEFAULT_THRESHOLD, max_parts: int = MAX_PARTS,
+                threshold: float = CONCAVITY_THRESHOLD, max_parts: int = MAX_PARTS,
                 seed: int = 0) -> ImportedMesh:
     """Split the mesh at path into convex parts and write a format-2 scene file of it in
     out_dir (the parts under out_dir/meshes/). Coordinates are multiplied by `scale` (0.001 for
