@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import re
 import signal
 import socket
@@ -37,6 +36,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from pushgrasp.eval.table import cpu_name
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "camera"
@@ -289,7 +290,7 @@ def main() -> int:
     result.update(clients=args.clients, requests=args.requests, threads=args.threads,
                   in_process_p50_ms=float(np.median(times) * 1e3),
                   in_process_p99_ms=float(np.percentile(times, 99) * 1e3),
-                  cpu=platform.processor() or platform.machine(), cores=os.cpu_count(),
+                  cpu=cpu_name(), cores=os.cpu_count(),
                   load_average=os.getloadavg()[0])
     result["p50_over_in_process"] = (result["p50_ms"] / result["in_process_p50_ms"]
                                      if result["p50_ms"] else None)

@@ -39,3 +39,12 @@ def grasp_init(tmp_path):
     path = tmp_path / "init.safetensors"
     save_weights(GraspNets(), path)
     return path
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _onnx_cache(tmp_path_factory):
+    """Exported ONNX graphs go to a folder of this test run, not the user's cache (subprocesses
+    inherit it)."""
+    import os
+
+    os.environ["PUSHGRASP_CACHE"] = str(tmp_path_factory.mktemp("cache"))

@@ -391,3 +391,13 @@ def test_a_bug_is_a_500_with_one_line_and_the_server_goes_on(server, client, mon
     assert err.value.status == 500 and "RuntimeError" in err.value.message
     monkeypatch.undo()
     _still_answers(client)
+
+
+def test_the_readme_curl_body_is_a_heightmap_the_policy_decides_on():
+    from pushgrasp.agents import make_policy
+    from pushgrasp.server import decode_array
+
+    body = json.loads((EXAMPLE.parent / "serve" / "heightmap.json").read_text())
+    hm = decode_array(body["heightmap"], "heightmap")
+    assert hm.shape == (100, 100) and hm.dtype == np.float32 and hm.max() > 0.02
+    assert make_policy("full").act({"heightmap": hm}, {})["primitive"] in (0, 1)

@@ -64,7 +64,8 @@ def test_bad_table_input(tmp_path):
 
 def test_latency_benchmark_reports_a_ratio():
     r = table.latency_benchmark(decisions=2, objects=3)
-    assert r["vpg_ms"] > 0 and r["full_ms"] > 0
+    assert r["vpg_ms"] > 0 and r["full_ms"] > 0 and r["full_torch_ms"] > 0
+    assert r["same_decisions"] == 2  # ONNX Runtime and PyTorch decide alike
     assert r["ratio_vpg_over_ours"] == pytest.approx(r["vpg_ms"] / r["full_ms"])
     assert r["compared_with"] == "full" and r["note"]
 

@@ -90,6 +90,14 @@ def direction_in_pixels(angle) -> np.ndarray:
     return np.stack([-np.sin(a), np.cos(a)], axis=-1)
 
 
+def zero_pad(a: np.ndarray, pad: int) -> np.ndarray:
+    """a (H, W) with pad zeros on every side (np.pad's constant mode, several times faster on
+    the small maps of a decision)."""
+    out = np.zeros((a.shape[0] + 2 * pad, a.shape[1] + 2 * pad), dtype=a.dtype)
+    out[pad:pad + a.shape[0], pad:pad + a.shape[1]] = a
+    return out
+
+
 def crop_patch(heightmap: np.ndarray, pixel, size: int) -> np.ndarray:
     """size × size window centred on pixel (row, col), zero-padded (table height) off the map.
 
@@ -97,7 +105,7 @@ def crop_patch(heightmap: np.ndarray, pixel, size: int) -> np.ndarray:
     """
     r, c = int(pixel[0]), int(pixel[1])
     half = size // 2
-    padded = np.pad(heightmap, half, mode="constant")
+    padded = zero_pad(np.asarray(heightmap), half)
     return padded[r : r + size, c : c + size].copy()
 
 

@@ -34,17 +34,20 @@ def closing_run(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> t
     reach = int(np.ceil((g.max_opening / 2 + g.finger_thickness) / cfg.pixel_size))
     d = direction_in_pixels(theta)
     n = heightmap.shape[0]
+    steps = np.arange(-reach - 1, reach + 2)
+    # every pixel the scan below may visit, at once (the same rounding as one at a time)
+    r, c = np.rint(np.asarray(pixel, dtype=np.float64) + steps[:, None] * d).astype(np.int64).T
+    inside = (r >= 0) & (r < n) & (c >= 0) & (c < n)
+    high = np.zeros(len(steps), dtype=bool)
+    high[inside] = heightmap[r[inside], c[inside]] > tip + TIP_CLEARANCE
+    blocked = dict(zip(steps.tolist(), high.tolist()))
 
-    def blocked(t: int) -> bool:
-        r, c = np.rint(np.asarray(pixel, dtype=np.float64) + t * d).astype(np.int64)
-        return 0 <= r < n and 0 <= c < n and heightmap[r, c] > tip + TIP_CLEARANCE
-
-    if not blocked(0):
+    if not blocked[0]:
         return 0, 0
     ends = []
     for sign in (-1, 1):
         t = 0
-        while abs(t) <= reach and blocked(t + sign):
+        while abs(t) <= reach and blocked[t + sign]:
             t += sign
         ends.append(t)
     return ends[0], ends[1]

@@ -28,7 +28,7 @@ from functools import lru_cache
 import numpy as np
 
 from pushgrasp.config import OCCUPIED_HEIGHT, SimConfig
-from pushgrasp.geometry import direction_in_pixels
+from pushgrasp.geometry import direction_in_pixels, zero_pad
 
 NUM_ANGLES = 16
 """Yaws tested, every 180° / 16 = 11.25° (the closing axis is symmetric mod π)."""
@@ -43,22 +43,34 @@ def angles() -> np.ndarray:
     return -np.pi / 2 + np.pi * np.arange(NUM_ANGLES) / NUM_ANGLES
 
 
-@lru_cache(maxsize=256)  # the 16 tested yaws plus the exact yaws of recent proposals
-def _offsets(theta: float, pixel_size: float, opening: float, thickness: float,
-             width: float) -> np.ndarray:
-    """(M, 2) integer (row, col) offsets covered by both finger footprints at yaw theta."""
-    along, across = direction_in_pixels(theta), direction_in_pixels(theta + np.pi / 2)
+@lru_cache(maxsize=8)
+def _footprint_grid(pixel_size: float, opening: float, thickness: float,
+                    width: float) -> tuple[np.ndarray, np.ndarray]:
+    """(M, 1) coordinates along and across the closing axis (pixels) of points sampled over
+    both finger footprints, the same at every yaw."""
     centre = (opening / 2 + thickness / 2) / pixel_size
     half_t = thickness / 2 / pixel_size + MARGIN_PX
     half_w = width / 2 / pixel_size + MARGIN_PX
     s = np.linspace(-half_t, half_t, max(2, int(np.ceil(4 * half_t)) + 1))
     t = np.linspace(-half_w, half_w, max(2, int(np.ceil(4 * half_w)) + 1))
-    pts = []
-    for sign in (-1, 1):
-        for a in s:
-            for b in t:
-                pts.append((sign * centre + a) * along + b * across)
-    return np.unique(np.rint(np.asarray(pts)).astype(np.int64), axis=0)
+    sign, a, b = (g.ravel()[:, None] for g in np.meshgrid([-1, 1], s, t, indexing="ij"))
+    return sign * centre + a, b
+
+
+def _footprint(theta: float, pixel_size: float, opening: float, thickness: float,
+               width: float) -> np.ndarray:
+    """(M, 2) integer (row, col) offsets of points sampled over both finger footprints at yaw
+    theta, repeats included (a maximum over them is the same without)."""
+    along_px, across_px = _footprint_grid(pixel_size, opening, thickness, width)
+    along, across = direction_in_pixels(theta), direction_in_pixels(theta + np.pi / 2)
+    return np.rint(along_px * along + across_px * across).astype(np.int64)
+
+
+@lru_cache(maxsize=256)  # the 16 tested yaws plus the exact yaws of recent proposals
+def _offsets(theta: float, pixel_size: float, opening: float, thickness: float,
+             width: float) -> np.ndarray:
+    """(M, 2) integer (row, col) offsets covered by both finger footprints at yaw theta."""
+    return np.unique(_footprint(theta, pixel_size, opening, thickness, width), axis=0)
 
 
 def obstacles(heightmap: np.ndarray) -> np.ndarray:
@@ -75,7 +87,7 @@ def finger_max(heightmap: np.ndarray, theta: float, cfg: SimConfig) -> np.ndarra
                     g.finger_width)
     n = heightmap.shape[0]
     pad = int(np.abs(offs).max()) + 1
-    padded = np.pad(heightmap, pad, mode="constant")  # off the map is bare table
+    padded = zero_pad(heightmap, pad)  # off the map is bare table
     out = np.zeros_like(heightmap)
     for dr, dc in offs:
         np.maximum(out, padded[pad + dr: pad + dr + n, pad + dc: pad + dc + n], out=out)
@@ -95,19 +107,22 @@ def clear_maps(heightmap: np.ndarray, cfg: SimConfig) -> np.ndarray:
     return np.stack([finger_max(obs, th, cfg) < tip - TIP_CLEARANCE for th in angles()])
 
 
-def _flat_offsets(n: int, cfg: SimConfig) -> tuple[int, tuple[np.ndarray, ...]]:
-    """(pad, per tested yaw: flat offsets into the map padded by pad) for gathers."""
+def _flat_offsets(n: int, cfg: SimConfig) -> tuple[int, np.ndarray, np.ndarray]:
+    """(pad, flat offsets of every tested yaw's footprint into the map padded by pad, one yaw
+    after another, and where each yaw's run starts) for one gather over all yaws."""
     g = cfg.gripper
     return _flat_offsets_for(n, cfg.pixel_size, g.max_opening, g.finger_thickness, g.finger_width)
 
 
 @lru_cache(maxsize=8)
 def _flat_offsets_for(n: int, pixel_size: float, opening: float, thickness: float,
-                      width: float) -> tuple[int, tuple[np.ndarray, ...]]:
+                      width: float) -> tuple[int, np.ndarray, np.ndarray]:
     offs = [_offsets(round(float(th), 6), pixel_size, opening, thickness, width)
             for th in angles()]
     pad = max(int(np.abs(o).max()) for o in offs) + 1
-    return pad, tuple(o[:, 0] * (n + 2 * pad) + o[:, 1] for o in offs)
+    flat = [o[:, 0] * (n + 2 * pad) + o[:, 1] for o in offs]
+    starts = np.cumsum([0] + [len(f) for f in flat[:-1]])
+    return pad, np.concatenate(flat), starts
 
 
 def clear_at(heightmap: np.ndarray, rows: np.ndarray, cols: np.ndarray,
@@ -119,33 +134,34 @@ def clear_at(heightmap: np.ndarray, rows: np.ndarray, cols: np.ndarray,
     rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
     on = (rows >= 0) & (rows < n) & (cols >= 0) & (cols < n)
     r, c = np.where(on, rows, 0), np.where(on, cols, 0)
-    pad, flat = _flat_offsets(n, cfg)
-    padded = np.pad(obstacles(hm), pad, mode="constant").ravel()  # off the map is bare table
+    pad, flat, starts = _flat_offsets(n, cfg)
+    padded = zero_pad(obstacles(hm), pad).ravel()  # off the map is bare table
     base = (r + pad) * (n + 2 * pad) + (c + pad)
     limit = tip_heights(hm[r, c], cfg) - TIP_CLEARANCE
-    out = np.empty((NUM_ANGLES, len(rows)), dtype=bool)
-    for k, f in enumerate(flat):
-        under = np.maximum(padded[base[:, None] + f[None, :]].max(axis=1), np.float32(0))
-        out[k] = under < limit
-    return out & on
+    under = np.maximum.reduceat(padded[base[:, None] + flat[None, :]], starts, axis=1)  # (P, A)
+    return (np.maximum(under, np.float32(0)) < limit[:, None]).T & on
 
 
 NEIGHBOURS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
 """The 3 × 3 neighbourhood of `robustness`, in its order of summation."""
+_NEIGHBOUR_ROWS = np.array([dr for dr, _ in NEIGHBOURS])
+_NEIGHBOUR_COLS = np.array([dc for _, dc in NEIGHBOURS])
+_PREVIOUS_YAW = (np.arange(NUM_ANGLES) - 1) % NUM_ANGLES
+_NEXT_YAW = (np.arange(NUM_ANGLES) + 1) % NUM_ANGLES
 
 
 def robustness_at(heightmap: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                   cfg: SimConfig) -> np.ndarray:
     """(NUM_ANGLES, P) float32: `robustness(clear) * clear` at P pixels only, bit for bit."""
     rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
-    nr = np.stack([rows + dr for dr, _ in NEIGHBOURS], axis=1).ravel()
-    nc = np.stack([cols + dc for _, dc in NEIGHBOURS], axis=1).ravel()
+    nr = (rows[:, None] + _NEIGHBOUR_ROWS).ravel()
+    nc = (cols[:, None] + _NEIGHBOUR_COLS).ravel()
     n = np.asarray(heightmap).shape[0]
     key = (nr + 1) * (n + 2) + (nc + 1)  # neighbourhoods overlap: each pixel tested once
     uniq, back = np.unique(key, return_inverse=True)
     u = clear_at(heightmap, uniq // (n + 2) - 1, uniq % (n + 2) - 1, cfg)
     c = u[:, back].astype(np.float32).reshape(NUM_ANGLES, len(rows), 9)
-    c3 = (np.roll(c, 1, 0) + c + np.roll(c, -1, 0)) / 3
+    c3 = (c[_PREVIOUS_YAW] + c + c[_NEXT_YAW]) / 3  # np.roll by ±1 along the yaws
     robust = sum(c3[:, :, j] for j in range(9)) / 9
     return robust * c[:, :, NEIGHBOURS.index((0, 0))]
 
@@ -161,8 +177,8 @@ def is_clear(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool
     hm = np.asarray(heightmap, dtype=np.float32)
     r, c = int(pixel[0]), int(pixel[1])
     g = cfg.gripper
-    offs = _offsets(round(float(theta), 6), cfg.pixel_size, g.max_opening, g.finger_thickness,
-                    g.finger_width)
+    offs = _footprint(round(float(theta), 6), cfg.pixel_size, g.max_opening, g.finger_thickness,
+                      g.finger_width)
     n = hm.shape[0]
     rr, cc = r + offs[:, 0], c + offs[:, 1]
     ok = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)

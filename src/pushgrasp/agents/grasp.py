@@ -27,19 +27,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
 from pushgrasp.agents.memory import FailureMemory, avoid_all
 from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
-from pushgrasp.geometry import crop_patch, decode_grasp_angle, encode_grasp_angle, wrap_half_turn
-from pushgrasp.models.grasp import GraspNets, normalize_heights
+from pushgrasp.geometry import decode_grasp_angle, encode_grasp_angle, wrap_half_turn, zero_pad
+from pushgrasp.models.grasp import HEIGHT_SCALE, GraspNets
+from pushgrasp.models.runtime import RUNTIMES, make_runtime
 
 SEARCH_FIRST = 32
 """The replacement search first checks only this many top-ranked pixels (a few ms); the
 whole clearance maps are computed only when none of them has a robust clear yaw."""
+SEARCH_CHUNK = 8
+"""Of those, the first this many are checked alone first (most searches end there)."""
 MIN_ROBUSTNESS = 0.5
 """A replacement grasp must stay clear for at least half of the grasps within a pixel and a yaw
 step of it (clearance.robustness), so that execution error does not defeat it."""
@@ -89,8 +91,11 @@ class DualBranchGraspPolicy:
                  angle_noise: float = 0.0, avoid_failed: bool = True, avoid_radius: int = 2,
                  mask_table: bool = True, centre: bool = True, clearance: bool = True,
                  explore_clearance: bool = False, sim: SimConfig | None = None,
-                 name: str | None = None):
+                 name: str | None = None, runtime: str = "torch"):
         from pushgrasp.weights import load_weights
+
+        if runtime not in RUNTIMES:
+            raise ValueError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
 
         self.nets = nets if nets is not None else GraspNets()
         if weights is not None:
@@ -114,6 +119,21 @@ class DualBranchGraspPolicy:
         """The whole decision last acted on (the grasp trainer reads its patch and code)."""
         self._memo: dict = {}
         """Position scores (and clearance maps) of the last heightmap decided on (`decide`)."""
+        self.runtime = runtime
+        """The decision-time backend (models.runtime): "torch" runs the live networks (training
+        needs it), "onnx" freezes them at the first decision and runs them in ONNX Runtime."""
+        self._runtime = None
+
+    def __getstate__(self):
+        """Pickled without the ONNX Runtime sessions (rebuilt at the next decision)."""
+        state = dict(self.__dict__)
+        state["_runtime"] = None
+        return state
+
+    def _backend(self):
+        if self._runtime is None:
+            self._runtime = make_runtime(self.runtime, self.nets, self.cfg.heightmap_size)
+        return self._runtime
 
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng([int(seed), 11])
@@ -148,7 +168,6 @@ class DualBranchGraspPolicy:
             mask = avoid_all(mask, [*self.failed, *also_avoid], r)
         return mask
 
-    @torch.inference_mode()
     def decide(self, hm: np.ndarray, explore: bool = False, also_avoid=(),
                radius: int | None = None, reuse: bool = False) -> GraspDecision:
         """The grasp for heightmap hm (metres). also_avoid and radius steer the full system's
@@ -157,11 +176,23 @@ class DualBranchGraspPolicy:
         same heightmap (the search asks for several proposals on one heightmap with unchanged
         networks), and the decision is the same either way."""
         hm = check_heightmap(hm, self.cfg.heightmap_size)
+        net = self._backend()
         key = hm.tobytes()
         if not (reuse and self._memo.get("key") == key):
-            scores = self.nets.position(normalize_heights(hm)[None, None])[0].numpy()
-            self._memo = {"key": key, "scores": scores}
-        scores = self._memo["scores"]
+            norm = hm / np.float32(HEIGHT_SCALE)  # models.grasp.normalize_heights, in numpy
+            half = PATCH_SIZE // 2
+            self._memo = {"key": key, "scores": net.position(norm),
+                          "padded": zero_pad(hm, half), "padded_norm": zero_pad(norm, half),
+                          "codes": {}}
+        memo = self._memo
+        scores = memo["scores"]
+
+        def patches(p):
+            """(patch in metres, normalized patch) centred on pixel p (geometry.crop_patch)."""
+            r, c = int(p[0]), int(p[1])
+            return (memo["padded"][r:r + PATCH_SIZE, c:c + PATCH_SIZE].copy(),
+                    memo["padded_norm"][r:r + PATCH_SIZE, c:c + PATCH_SIZE].copy())
+
         mask = self.candidate_mask(hm, also_avoid, radius)
         random_pick = explore and self.rng.uniform() < self.epsilon
         if random_pick:
@@ -170,15 +201,14 @@ class DualBranchGraspPolicy:
         else:
             flat = int(np.argmax(np.where(mask, scores, -np.inf)))
         pixel = np.array(np.unravel_index(flat, hm.shape), dtype=np.int64)
-        patch = crop_patch(hm, pixel, PATCH_SIZE)
-        pt = normalize_heights(patch)[None, None]
-        code = self.nets.actor(pt)[0].numpy().astype(np.float64)
+        patch, pt = patches(pixel)
+        code = self._code_at(pixel, pt)
         theta = float(decode_grasp_angle(code))
         clear = None
         if self.clearance and (not explore or (self.explore_clearance and not random_pick)):
-            pixel, theta, code, clear = self._clear_grasp(hm, scores, mask, pixel, theta, code)
-            patch = crop_patch(hm, pixel, PATCH_SIZE)
-            pt = normalize_heights(patch)[None, None]
+            pixel, theta, code, clear = self._clear_grasp(hm, scores, mask, pixel, theta, code,
+                                                          patches)
+            patch, pt = patches(pixel)
         if explore and self.angle_noise > 0:
             theta = float(np.mod(theta + self.rng.normal(0, self.angle_noise) + np.pi / 2, np.pi)
                           - np.pi / 2)
@@ -188,24 +218,32 @@ class DualBranchGraspPolicy:
             if not np.array_equal(moved, pixel) and (
                     not clear or clearance.is_clear(hm, moved, theta, self.cfg)):
                 pixel = moved
-                patch = crop_patch(hm, pixel, PATCH_SIZE)
-                pt = normalize_heights(patch)[None, None]
-        q = float(self.nets.critic.q(pt, torch.as_tensor(code, dtype=torch.float32)[None])[0])
+                patch, pt = patches(pixel)
+        q = net.critic_q(pt, code)
         score = float(scores[pixel[0], pixel[1]])
         return GraspDecision(pixel=pixel, theta=theta, code=code, q=q, patch=patch, clear=clear,
                              position_score=score,
                              position_prob=float(1 / (1 + np.exp(-score))))
 
-    def _clear_grasp(self, hm, scores, mask, pixel, theta, code):
+    def _code_at(self, pixel, patch_norm) -> np.ndarray:
+        """The angle actor's code at pixel of the heightmap decided on (once per pixel: the
+        clearance search and the best response ask again for pixels already seen)."""
+        codes = self._memo["codes"]
+        key = (int(pixel[0]), int(pixel[1]))
+        if key not in codes:
+            codes[key] = self._backend().actor(patch_norm)
+        return codes[key].copy()
+
+    def _clear_grasp(self, hm, scores, mask, pixel, theta, code, patches):
         """(pixel, θ, code, clear): the proposal if its fingers are clear, else the best clear
-        grasp by position score (see the module docstring); the proposal and False if none."""
+        grasp by position score (see the module docstring); the proposal and False if none.
+        patches(pixel) gives the (metres, normalized) patches at a pixel."""
         if clearance.is_clear(hm, pixel, theta, self.cfg):
             return pixel, theta, code, True
         p, robust_p = self._best_clear(hm, scores, mask)
         if p is None:
             return pixel, theta, code, False
-        pt = normalize_heights(crop_patch(hm, p, PATCH_SIZE))[None, None]
-        c = self.nets.actor(pt)[0].numpy().astype(np.float64)
+        c = self._code_at(p, patches(p)[1])
         th = float(decode_grasp_angle(c))
         if clearance.is_clear(hm, p, th, self.cfg):
             return p, th, c, True
@@ -219,11 +257,14 @@ class DualBranchGraspPolicy:
         clear yaw (ties to the first pixel in row-major order), or (None, None)."""
         flat = np.flatnonzero(mask.ravel())
         ranked = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:SEARCH_FIRST]
-        rows, cols = np.divmod(ranked, hm.shape[1])
-        robust = clearance.robustness_at(hm, rows, cols, self.cfg)
-        ok = np.flatnonzero(robust.max(axis=0) >= MIN_ROBUSTNESS)
-        if len(ok):
-            return np.array([rows[ok[0]], cols[ok[0]]], dtype=np.int64), robust[:, ok[0]]
+        for chunk in (ranked[:SEARCH_CHUNK], ranked[SEARCH_CHUNK:]):
+            # the first robust pixel of the ranking is the same whether it is found in the
+            # first chunk or after both: robustness_at is per pixel
+            rows, cols = np.divmod(chunk, hm.shape[1])
+            robust = clearance.robustness_at(hm, rows, cols, self.cfg)
+            ok = np.flatnonzero(robust.max(axis=0) >= MIN_ROBUSTNESS) if len(chunk) else []
+            if len(ok):
+                return np.array([rows[ok[0]], cols[ok[0]]], dtype=np.int64), robust[:, ok[0]]
         if "maps" not in self._memo:
             self._memo["maps"] = clearance.clear_maps(hm, self.cfg)
         maps = self._memo["maps"]
@@ -254,7 +295,7 @@ class DualBranchGraspPolicy:
         return make_action(0, d.pixel, d.theta)
 
 
-def build(weights, name: str = "grasp", **kw) -> DualBranchGraspPolicy:
+def build(weights, name: str = "grasp", runtime: str = "onnx", **kw) -> DualBranchGraspPolicy:
     """Registry builder (agents/registry.py declares its options, its shipped weights and the
-    paper-faithful ``grasp-paper``)."""
-    return DualBranchGraspPolicy(weights=weights, name=name, **kw)
+    paper-faithful ``grasp-paper``). Built weights are frozen, so they run in ONNX Runtime."""
+    return DualBranchGraspPolicy(weights=weights, name=name, runtime=runtime, **kw)

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 GRASP_OPTIONS = ("epsilon", "angle_noise", "avoid_failed", "avoid_radius", "mask_table", "centre",
-                 "clearance", "explore_clearance")
+                 "clearance", "explore_clearance", "runtime")
 """Options of the dual-branch grasp agent (agents/grasp.py's DualBranchGraspPolicy)."""
 VPG_OPTIONS = ("avoid_failed", "avoid_radius")
 

@@ -209,14 +209,15 @@ class FullSystemPolicy:
 
 
 def build(weights, grasp_weights, threshold: float = DEFAULT_THRESHOLD,
-          alternatives: int = GATE_ALTERNATIVES, **kw) -> FullSystemPolicy:
+          alternatives: int = GATE_ALTERNATIVES, runtime: str = "onnx",
+          **kw) -> FullSystemPolicy:
     """Registry builder: the push agent's weights and the grasp agent's it was trained against
     (agents/registry.py's spec supplies the shipped defaults)."""
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
     from pushgrasp.models.push import PushNets
     from pushgrasp.weights import load_weights
 
-    grasp = DualBranchGraspPolicy(weights=grasp_weights, **kw)
+    grasp = DualBranchGraspPolicy(weights=grasp_weights, runtime=runtime, **kw)
     nets = PushNets()
     load_weights(nets, weights)
     nets.eval()

@@ -475,7 +475,9 @@ def record_in_cards(results: list[dict], suite: str, command: str) -> list[str]:
 # --------------------------------------------------------------------------- latency
 def latency_benchmark(decisions: int = 30, objects: int = 25, seed: int = TEST_SEED_START) -> dict:
     """Decision time per action on one CPU thread for VPG and the full system (τ = 0.7), timed
-    in one run on the same heightmaps, interleaved so that machine load affects both alike.
+    in one run on the same heightmaps, interleaved so that machine load affects all alike.
+    The full system is timed twice: as shipped (ONNX Runtime, models/runtime.py) and with its
+    networks in PyTorch (``full_torch_ms``), and the two must decide alike (``same_decisions``).
     Medians in milliseconds. A policy whose weights are not shipped is timed with untrained
     networks of the same architecture (the result says so)."""
     import torch
@@ -485,32 +487,34 @@ def latency_benchmark(decisions: int = 30, objects: int = 25, seed: int = TEST_S
 
     torch.set_num_threads(1)
     env = ClutterEnv(num_objects=objects)
-    states = []
-    for i in range(decisions):
-        obs, info = env.reset(seed=seed + i)
-        states.append((obs, info))
+    states = [env.reset(seed=seed + i) for i in range(decisions)]
+    builds = (("vpg", "vpg", {}), ("full", "full", {"threshold": DEFAULT_THRESHOLD}),
+              ("full_torch", "full", {"threshold": DEFAULT_THRESHOLD, "runtime": "torch"}))
     policies, missing = {}, {}
-    for name, kw in (("vpg", {}), ("full", {"threshold": DEFAULT_THRESHOLD})):
+    for key, name, kw in builds:
         try:
-            policies[name] = make_policy(name, **kw)
+            policies[key] = make_policy(name, **kw)
         except (ValueError, FileNotFoundError, OSError) as err:
             missing[name] = str(err).splitlines()[0]
-            policies[name] = _untrained(name)
-    ours = "full"
-    names = ["vpg", ours]
-    samples = {n: [] for n in names}
+            policies[key] = _untrained(name, **kw)
+    samples = {key: [] for key in policies}
+    same = 0
     for obs, info in states:
-        for n in names:
-            p = policies[n]
+        for key, p in policies.items():
             p.reset(0)
             p.act(obs, info)  # warm
             t = time.perf_counter()
             p.act(obs, info)
-            samples[n].append(1000 * (time.perf_counter() - t))
+            samples[key].append(1000 * (time.perf_counter() - t))
+        same += _same_decision(policies["full"].decisions[-1], policies["full_torch"].decisions[-1])
     med = {n: float(np.median(v)) for n, v in samples.items()}
     return {"threads": 1, "decisions": decisions, "objects": objects,
-            "vpg_ms": med["vpg"], f"{ours}_ms": med[ours], "compared_with": ours,
-            "ratio_vpg_over_ours": med["vpg"] / med[ours],
+            "vpg_ms": med["vpg"], "full_ms": med["full"], "full_torch_ms": med["full_torch"],
+            "compared_with": "full",
+            "ratio_vpg_over_ours": med["vpg"] / med["full"],
+            "ratio_torch_over_onnx": med["full_torch"] / med["full"],
+            "same_decisions": same,
+            "cpu": cpu_name(),
             "untrained": {k: v for k, v in missing.items()},
             "note": ("full system τ = 0.7, shipped weights" if not missing else
                      "weights not shipped for " + ", ".join(missing) + ": timed with untrained "
@@ -519,7 +523,26 @@ def latency_benchmark(decisions: int = 30, objects: int = 25, seed: int = TEST_S
             "samples_ms": samples}
 
 
-def _untrained(name: str):
+def _same_decision(a: dict, b: dict) -> bool:
+    """The same primitive at the same pixel, θ within 1e-6 rad."""
+    return (a["choice"] == b["choice"] and np.array_equal(a["pixel"], b["pixel"])
+            and abs(a["theta"] - b["theta"]) < 1e-6)
+
+
+def cpu_name() -> str:
+    """The CPU's model name (/proc/cpuinfo, else platform.processor())."""
+    import platform
+
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _untrained(name: str, runtime: str = "onnx", **_):
     """A policy with the architecture of `name` and fresh weights, for timing only."""
     if name == "vpg":
         from pushgrasp.baselines.vpg.policy import VPGPolicy
@@ -529,4 +552,5 @@ def _untrained(name: str):
     from pushgrasp.agents.system import FullSystemPolicy
     from pushgrasp.models.push import PushNets
 
-    return FullSystemPolicy(DualBranchGraspPolicy(), PushNets().eval(), threshold=DEFAULT_THRESHOLD)
+    return FullSystemPolicy(DualBranchGraspPolicy(runtime=runtime), PushNets().eval(),
+                            threshold=DEFAULT_THRESHOLD)
