@@ -26,6 +26,15 @@ for suite in pile dense packed tight; do
 done
 "$PG" table --suite challenging --episodes 24 --rows "$ROWS" --workers "$W" \
   --out results/table-challenging --cards --resume
+# The object suites (docs/objects.md; shipped box-trained weights): 10 shapes and 10 held-out
+# novel episodes, 3 per VPG case (33).
+OBJ_ROWS=full-0.7,full-0.7-first,grasp,vpg,vpg-grasp-only
+for suite in shapes novel-heldout; do
+  "$PG" table --suite "$suite" --episodes "${OBJECT_EPISODES:-10}" --rows "$OBJ_ROWS" \
+    --workers "$W" --out "results/table-$suite" --resume
+done
+"$PG" table --suite vpg-cases --episodes 33 --rows "$OBJ_ROWS" --workers "$W" \
+  --out results/table-vpg-cases --resume
 EPISODES=${PHYSICS_EPISODES:-$EP} WORKERS=$W scripts/physics_robustness.sh
 "$PY" scripts/pushes_per_kind.py --episodes "${PUSH_EPISODES:-$EP}" --out results/pushes-tight-default.json
 "$PY" scripts/pushes_per_kind.py --episodes "${PUSH_EPISODES:-$EP}" \

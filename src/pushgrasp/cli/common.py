@@ -216,7 +216,8 @@ def policy_options(p, default_text: str) -> None:
     p.add_argument("--clearance", action=argparse.BooleanOptionalAction, default=None,
                    help="grasp agents: the finger-clearance check at evaluation (default: "
                         "on, off for grasp-paper)")
-    p.add_argument("--objects", type=int, help="blocks per scene, 1 to 100 (default 25)")
+    p.add_argument("--objects", type=int, help="blocks per scene, 1 to 100 (default 25; 12 "
+                                               "for shapes, novel and novel-heldout)")
     p.add_argument("--sim", action="append", metavar="KEY=VALUE",
                    help="override a SimConfig field (repeatable), e.g. workspace_size=0.6 "
                         "or gripper.max_opening=0.07; numbers, true/false, names, and "
