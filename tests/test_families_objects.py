@@ -101,11 +101,11 @@ def test_vpg_cases_suite_has_eleven_cases_three_episodes_each():
     assert scenes.load("vpg_case_00")["name"]  # --scene NAME finds a case
 
 
-def test_table_skips_the_box_only_oracle_on_objects_with_a_reason():
+def test_the_antipodal_oracle_row_runs_on_objects():
     from pushgrasp.eval.table import run_rows
 
-    (row,) = run_rows(1, "shapes", rows=["oracle-free"], progress=False)
-    assert not row["available"] and "non-box" in row["reason"]
+    (row,) = run_rows(1, "shapes", rows=["oracle-free"], progress=False, objects=3)
+    assert row["available"] and row["mean_actions"] > 0 and row["sim_errors"] == 0
 
 
 # Fingerprints of a few box scenes, computed on main before the object families were added:

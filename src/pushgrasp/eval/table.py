@@ -27,8 +27,8 @@ orientation only.
 
 Object suites: ``shapes`` (VPG's toy shapes, 12 per scene unless ``--objects``) and
 ``novel-heldout`` (the held-out novel objects) are scene families; ``vpg-cases`` cycles through
-VPG's 11 test cases (``scenes/vpg_cases``; 33 episodes give 3 per case). The free-side
-oracle's row, boxes only, is skipped there with the reason (`boxes_only`, BOX_ONLY_POLICIES).
+VPG's 11 test cases (``scenes/vpg_cases``; 33 episodes give 3 per case). Every row runs on
+them (a row that could not would be skipped with its reason: BOX_ONLY_POLICIES).
 
 Suites (``--suite``): ``pile``, ``dense`` and ``packed`` run the test seeds
 (``evaluate.test_seeds``) on scenes of that family (``SimConfig.scene_family``; ``random`` is
@@ -123,10 +123,10 @@ SUITES = ("pile", "dense", "packed", "tight", "challenging", "shapes", "vpg-case
           "novel-heldout")
 """The named suites of the table (any scene family of SimConfig is accepted too)."""
 SUITE_ALIASES = {"random": "pile"}
-BOX_ONLY_POLICIES = {"oracle-free": "the free-side oracle's antipodal test reads box faces "
-                                    "(agents.oracle)"}
-"""Rows that run on box scenes only, with the reason they are skipped on other objects (the
-ground-truth ``oracle`` works on any object: it grasps across the narrowest width)."""
+BOX_ONLY_POLICIES: dict[str, str] = {}
+"""Rows that run on box scenes only, with the reason they are skipped on other objects. None
+today: the ground-truth ``oracle`` grasps across the narrowest width of any object, and the
+free-side oracle's antipodal test works on any convex part (agents.pad_contact)."""
 
 
 def suite_jobs(suite: str, episodes: int, objects: int | None = None) -> Jobs:
