@@ -160,3 +160,22 @@ def test_the_shipped_full_policy_grasps_on_a_shapes_scene():
         if int(action["primitive"]) == 0 or terminated or truncated:
             break
     assert info["grasps"] >= 1 and np.isfinite(env.heightmap).all()
+
+
+def test_training_mixtures_take_weights_and_cap_object_scenes(tmp_path, capsys):
+    import numpy as np
+
+    from pushgrasp.cli import main
+    from pushgrasp.config import OBJECT_FAMILY_OBJECTS
+    from pushgrasp.sim.scene import Scene
+    from pushgrasp.train.collect import CollectConfig
+
+    cfg = CollectConfig(episodes=1, mixture_weights=(0, 0, 0, 0, 1, 0)).sim()
+    assert cfg.mixture_weights == (0, 0, 0, 0, 1, 0) and cfg.num_objects == 25
+    scene = Scene(cfg)
+    scene.reset(np.random.default_rng(0))
+    # a mixture's 25 is the block piles' count: its shapes scenes hold the family's own
+    assert scene.family == "shapes" and len(scene.active) == OBJECT_FAMILY_OBJECTS
+    assert main(["pipeline", "--mixture", "1,x", "--out-dir", str(tmp_path / "p"),
+                 "--data", str(tmp_path / "d.npz")]) == 2
+    assert "--mixture must be comma-separated numbers, got '1,x'" in capsys.readouterr().err

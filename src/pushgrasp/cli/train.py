@@ -96,6 +96,16 @@ def cmd_train_push(args) -> int:
     return 0
 
 
+def _mixture(text):
+    """--mixture W,W,… as a tuple of floats (SimConfig.validate checks them), or None."""
+    if not text:
+        return None
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"--mixture must be comma-separated numbers, got {text!r}") from None
+
+
 def cmd_pipeline(args) -> int:
     from pushgrasp.train.pipeline import run_pipeline
 
@@ -104,7 +114,7 @@ def cmd_pipeline(args) -> int:
                      pushes=args.pushes, family=args.family, oracle=args.oracle,
                      vpg_steps=args.vpg_steps, push_episodes=args.push_episodes,
                      explore_clearance=args.explore_clearance, camera=args.camera,
-                     command=command_line())
+                     command=command_line(), mixture_weights=_mixture(args.mixture))
     print(json.dumps(s, indent=1))
     return 0
 
@@ -267,6 +277,9 @@ def _add_pipeline(subparsers, c, p, g) -> None:
                    help="grasp RL explores through the finger-clearance check")
     s.add_argument("--vpg-steps", type=int, default=0,
                    help="also train both VPG baselines for this many actions each, beside ours")
+    s.add_argument("--mixture", metavar="W,…",
+                   help="with --family mixture: the weights of pile, dense, packed, tight, shapes "
+                        "and novel (default SimConfig.mixture_weights)")
     from pushgrasp.config import CAMERAS
 
     s.add_argument("--camera", choices=CAMERAS, default="exact",

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from pushgrasp.config import SimConfig, replace
+from pushgrasp.config import OBJECT_FAMILY_OBJECTS, SimConfig, replace
 from pushgrasp.sim.families import (
     OBJECT_FAMILIES,
     choose_family,
@@ -223,7 +223,10 @@ class Scene:
             blocks, poses = BlockSet(layout.half_sizes, rgb), layout.poses
             self.layout = layout
         elif self.family in OBJECT_FAMILIES:
-            objects = object_specs(self.family, self.cfg, rng)
+            cfg = self.cfg
+            if cfg.scene_family == "mixture":  # a mixture's num_objects is the block piles'
+                cfg = replace(cfg, num_objects=min(cfg.num_objects, OBJECT_FAMILY_OBJECTS))
+            objects = object_specs(self.family, cfg, rng)
         if objects is None:
             self.blocks = blocks if blocks is not None else BlockSet.sample(self.cfg, rng)
             self._build(build_mjcf(self.cfg, self.blocks, self.physics), "block",

@@ -57,6 +57,8 @@ class CollectConfig:
     """Labelling policy: "oracle-free" (free sides, ours) or "oracle" (the paper's)."""
     scene_family: str = "mixture"
     """Scene family of the collection scenes (config.SCENE_FAMILIES)."""
+    mixture_weights: tuple[float, ...] | None = None
+    """The mixture's family weights (SimConfig.mixture_weights; None: its default)."""
     camera: str = "exact"
     """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
     randomize_physics: bool = True
@@ -68,9 +70,10 @@ class CollectConfig:
     process for one worker, else local processes (``--set executor=ray`` scales out)."""
 
     def sim(self) -> SimConfig:
+        mixture = {"mixture_weights": tuple(self.mixture_weights)} if self.mixture_weights else {}
         return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
-                         camera=self.camera,
-                         randomize_physics=self.randomize_physics).validate()
+                         camera=self.camera, randomize_physics=self.randomize_physics,
+                         **mixture).validate()
 
     def validate(self) -> CollectConfig:
         if self.episodes <= 0:

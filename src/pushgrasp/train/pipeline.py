@@ -11,7 +11,7 @@ from pushgrasp.config import check_training_family
 
 
 def _train_vpg_variants(steps: int, family: str, out_dir: str, command: str,
-                        camera: str = "exact") -> dict:
+                        camera: str = "exact", mixture=None) -> dict:
     """Both VPG baselines, one after the other, on one core (run beside our stages)."""
     import os
 
@@ -21,7 +21,8 @@ def _train_vpg_variants(steps: int, family: str, out_dir: str, command: str,
     times = {}
     for variant in ("vpg", "vpg-grasp-only"):
         t = time.perf_counter()
-        cfg = VPGTrainConfig(variant=variant, steps=steps, scene_family=family, camera=camera)
+        cfg = VPGTrainConfig(variant=variant, steps=steps, scene_family=family, camera=camera,
+                             mixture_weights=mixture)
         run_vpg_training(cfg, str(Path(out_dir) / f"{variant}.safetensors"),
                          str(Path(out_dir) / "logs" / variant), command=command, progress=False)
         times[f"train_{variant}_s"] = time.perf_counter() - t
@@ -33,7 +34,7 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
                  pushes: int = 0, family: str = "mixture", oracle: str = "oracle-free",
                  vpg_steps: int = 0, push_episodes: int | None = None,
                  explore_clearance: bool = True, camera: str = "exact",
-                 command: str = "") -> dict:
+                 command: str = "", mixture_weights=None) -> dict:
     """collect → pretrain → train grasp (→ train push when pushes > 0) from scratch; writes the
     weights + cards into out_dir, each stage's logs and checkpoints under out_dir/logs/, and a
     timing summary pipeline.json. With vpg_steps > 0 both VPG baselines are trained for that
@@ -52,15 +53,18 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     cmd = command
+    mixture = tuple(mixture_weights) if mixture_weights else None
     times = {}
     t0 = time.perf_counter()
     meta = collect(CollectConfig(episodes=episodes, workers=workers, oracle=oracle,
-                                 scene_family=family, camera=camera), data, progress=progress)
+                                 scene_family=family, camera=camera, mixture_weights=mixture),
+            data, progress=progress)
     times["collect_s"] = time.perf_counter() - t0
     vpg_pool = vpg_job = None
     if vpg_steps > 0:
         vpg_pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
-        vpg_job = vpg_pool.submit(_train_vpg_variants, vpg_steps, family, str(out), cmd, camera)
+        vpg_job = vpg_pool.submit(_train_vpg_variants, vpg_steps, family, str(out), cmd, camera,
+                                  mixture)
     t = time.perf_counter()
     pre = str(out / "pretrained.safetensors")
     run_pretrain(data, pre, PretrainConfig(epochs=epochs), run_dir=str(out / "logs" / "pretrain"),
@@ -69,12 +73,13 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     t = time.perf_counter()
     gr = str(out / "grasp.safetensors")
     run_grasp_rl(pre, gr, GraspRLConfig(grasps=grasps, scene_family=family, camera=camera,
-                                        explore_clearance=explore_clearance),
+                                        explore_clearance=explore_clearance,
+                                        mixture_weights=mixture),
                  str(out / "logs" / "grasp"), data, command=cmd, progress=progress)
     times["train_grasp_s"] = time.perf_counter() - t
     if pushes > 0:
         t = time.perf_counter()
-        _train_push(gr, out, pushes, push_episodes, family, camera, cmd, progress)
+        _train_push(gr, out, pushes, push_episodes, family, camera, cmd, progress, mixture)
         times["train_push_s"] = time.perf_counter() - t
     if vpg_job is not None:
         times.update(vpg_job.result())
@@ -89,11 +94,12 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
 
 
 def _train_push(gr: str, out: Path, pushes: int, push_episodes: int | None, family: str,
-                camera: str, cmd: str, progress: bool) -> None:
+                camera: str, cmd: str, progress: bool, mixture=None) -> None:
     """The push stage against the grasp agent in gr."""
     from pushgrasp.train.push_rl import PushRLConfig, run_push_rl
 
-    push_cfg = PushRLConfig(pushes=pushes, scene_family=family, camera=camera)
+    push_cfg = PushRLConfig(pushes=pushes, scene_family=family, camera=camera,
+                            mixture_weights=mixture)
     if push_episodes:
         push_cfg = dataclasses.replace(push_cfg, max_episodes=push_episodes)
     run_push_rl(gr, str(out / "push.safetensors"), push_cfg, str(out / "logs" / "push"),

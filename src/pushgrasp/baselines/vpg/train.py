@@ -94,6 +94,8 @@ class VPGTrainConfig:
     num_objects: int = 10
     scene_family: str = "mixture"
     """Scene family of the training scenes (config.SCENE_FAMILIES)."""
+    mixture_weights: tuple[float, ...] | None = None
+    """The mixture's family weights (SimConfig.mixture_weights; None: its default)."""
     camera: str = "exact"
     """What the agent sees (SimConfig.camera): "exact", "projected" or "projected-noisy"."""
     randomize_physics: bool = True
@@ -127,9 +129,10 @@ class VPGTrainConfig:
 
     def sim(self) -> SimConfig:
         """The training scenes' SimConfig (also recorded in the model card)."""
+        mixture = {"mixture_weights": tuple(self.mixture_weights)} if self.mixture_weights else {}
         return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
-                         camera=self.camera,
-                         randomize_physics=self.randomize_physics).validate()
+                         camera=self.camera, randomize_physics=self.randomize_physics,
+                         **mixture).validate()
 
     def validate(self) -> VPGTrainConfig:
         if self.variant not in VARIANTS:
