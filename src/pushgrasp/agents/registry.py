@@ -134,6 +134,14 @@ _SPECS = [
                "heightmaps projected from a real one", "pushgrasp.agents.system:build",
                weights={"weights": ("push-camera",), "grasp_weights": ("grasp-camera",)},
                options=("threshold", *GRASP_OPTIONS), uses_sim=True, grid=True),
+    PolicySpec("grasp-objects", "the grasp agent trained on a mixture with VPG's shapes and novel "
+               "objects (run v7obj; never pushes)", "pushgrasp.agents.grasp:build",
+               weights={"weights": ("grasp-objects",)}, options=GRASP_OPTIONS,
+               fixed={"name": "grasp-objects"}, uses_sim=True, grid=True),
+    PolicySpec("full-objects", "the full system trained on a mixture with VPG's shapes and novel "
+               "objects (run v7obj)", "pushgrasp.agents.system:build",
+               weights={"weights": ("push-objects",), "grasp_weights": ("grasp-objects",)},
+               options=("threshold", "alternatives", *GRASP_OPTIONS), uses_sim=True, grid=True),
     PolicySpec("vpg", "VPG baseline (push and grasp Q maps over 16 rotations)",
                "pushgrasp.baselines.vpg.policy:build", weights={"weights": ("vpg",)},
                options=VPG_OPTIONS, fixed={"name": "vpg"}, grid=True),
