@@ -18,7 +18,7 @@ PY=${PY:-.venv/bin/python}
 EP=${EPISODES:-100}
 SWEEP_EP=${SWEEP_EPISODES:-50}
 W=${WORKERS:-2}
-ROWS=oracle-free,vpg-grasp-only,vpg,grasp-paper,pretrained,grasp,full-0.7,full-0.7-first
+ROWS=oracle-free,vpg-grasp-only,vpg,grasp-paper,pretrained,grasp,full-0.7,full-0.7-first,grasp-objects,full-objects-0.7
 
 for suite in pile dense packed tight; do
   "$PG" table --suite "$suite" --episodes "$EP" --rows "$ROWS" --workers "$W" \
@@ -28,7 +28,7 @@ done
   --out results/table-challenging --cards --resume
 # The object suites (docs/objects.md; shipped box-trained weights): 10 shapes and 10 held-out
 # novel episodes, 3 per VPG case (33).
-OBJ_ROWS=full-0.7,full-0.7-first,grasp,vpg,vpg-grasp-only
+OBJ_ROWS=full-0.7,full-0.7-first,grasp,vpg,vpg-grasp-only,grasp-objects,full-objects-0.7
 for suite in shapes novel-heldout; do
   "$PG" table --suite "$suite" --episodes "${OBJECT_EPISODES:-10}" --rows "$OBJ_ROWS" \
     --workers "$W" --out "results/table-$suite" --resume

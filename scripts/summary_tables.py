@@ -1,4 +1,4 @@
-"""The README's summary tables: five rows of each suite's Table 1, read from results/.
+"""The README's summary tables: six rows of each suite's Table 1, read from results/.
 
     python scripts/summary_tables.py            # after scripts/reproduce.sh (or the table commands)
 
@@ -12,8 +12,9 @@ import json
 import sys
 from pathlib import Path
 
-SUITES = ("pile", "dense", "packed", "tight", "challenging")
-ROWS = ("full-0.7", "full-0.7-first", "grasp", "vpg", "vpg-grasp-only")
+SUITES = ("pile", "dense", "packed", "tight", "challenging", "shapes", "vpg-cases",
+          "novel-heldout")
+ROWS = ("full-0.7", "full-objects-0.7", "full-0.7-first", "grasp", "vpg", "vpg-grasp-only")
 
 
 def pct(value) -> str:

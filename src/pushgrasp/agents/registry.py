@@ -149,6 +149,14 @@ _SPECS = [
                "pushgrasp.baselines.vpg.policy:build", weights={"weights": ("vpg-grasp-only",)},
                options=VPG_OPTIONS,
                fixed={"name": "vpg-grasp-only"}, grid=True),
+    PolicySpec("vpg-objects", "VPG trained on the mixture with VPG's shapes and novel objects "
+               "(run v7obj)", "pushgrasp.baselines.vpg.policy:build",
+               weights={"weights": ("vpg-objects",)}, options=VPG_OPTIONS,
+               fixed={"name": "vpg-objects"}, grid=True),
+    PolicySpec("vpg-grasp-only-objects", "VPG without pushes, trained on the mixture with VPG's "
+               "shapes and novel objects (run v7obj)", "pushgrasp.baselines.vpg.policy:build",
+               weights={"weights": ("vpg-grasp-only-objects",)}, options=VPG_OPTIONS,
+               fixed={"name": "vpg-grasp-only-objects"}, grid=True),
 ]
 _BUILTIN: dict[str, PolicySpec] = {s.name: s for s in _SPECS}
 _EXTRA: dict[str, PolicySpec] = {}

@@ -238,7 +238,7 @@ def build(name: str = "vpg", weights=None, **kw) -> VPGPolicy:
     if not __import__("pathlib").Path(path).is_file():
         raise ValueError(f"policy {name!r}: weights file {str(path)!r} does not exist "
                          f"(train it with `pushgrasp train-vpg --variant {name}`)")
-    return VPGPolicy(weights=path, grasp_only=(name == "vpg-grasp-only"), name=name, **kw)
+    return VPGPolicy(weights=path, grasp_only=name.startswith("vpg-grasp-only"), name=name, **kw)
 
 
 __all__ = [
