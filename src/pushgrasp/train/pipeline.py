@@ -41,9 +41,6 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
     many actions each in a second process, beside our stages after the collection (the two
     cores are then shared: one for them, one for ours). camera is what every stage's agent sees
     (SimConfig.camera; VPG's included). command is recorded in every model card."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
     from pushgrasp.train.collect import CollectConfig, collect
     from pushgrasp.train.grasp_rl import GraspRLConfig, run_grasp_rl
     from pushgrasp.train.pretrain import PretrainConfig, run_pretrain
@@ -60,11 +57,7 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
                                  scene_family=family, camera=camera, mixture_weights=mixture),
             data, progress=progress)
     times["collect_s"] = time.perf_counter() - t0
-    vpg_pool = vpg_job = None
-    if vpg_steps > 0:
-        vpg_pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
-        vpg_job = vpg_pool.submit(_train_vpg_variants, vpg_steps, family, str(out), cmd, camera,
-                                  mixture)
+    vpg_pool, vpg_job = _start_vpg(vpg_steps, family, out, cmd, camera, mixture)
     t = time.perf_counter()
     pre = str(out / "pretrained.safetensors")
     run_pretrain(data, pre, PretrainConfig(epochs=epochs), run_dir=str(out / "logs" / "pretrain"),
@@ -91,6 +84,17 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
             summary[f"eval_{name}"] = _evaluate(name, path, eval_episodes, workers, progress)
     save_card(summary, out / "pipeline.json")
     return summary
+
+
+def _start_vpg(steps: int, family: str, out: Path, cmd: str, camera: str, mixture):
+    """(pool, job) training both VPG baselines in a second process, or (None, None)."""
+    if steps <= 0:
+        return None, None
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
+    return pool, pool.submit(_train_vpg_variants, steps, family, str(out), cmd, camera, mixture)
 
 
 def _train_push(gr: str, out: Path, pushes: int, push_episodes: int | None, family: str,
