@@ -103,7 +103,7 @@ def import_mesh(path, out_dir, scale: float = 1.0, fit_width: float | None = Non
     on the table (z up, as in the file), and is checked by the scene loader; ValueError in one
     line if it cannot be simulated (too wide for the gripper, say)."""
     from pushgrasp import scenes
-    from pushgrasp.sim.objects import WIDTH_YAWS
+    from pushgrasp.sim.part_points import narrowest_width
 
     path, out_dir = Path(path), Path(out_dir)
     name = name or path.stem
@@ -113,8 +113,7 @@ def import_mesh(path, out_dir, scale: float = 1.0, fit_width: float | None = Non
     if fit_width is not None:
         if not fit_width > 0:
             raise ValueError(f"fit_width must be positive, got {fit_width}")
-        widths = _widths(vertices, WIDTH_YAWS)
-        scale = float(fit_width / widths.min())
+        scale = float(fit_width / narrowest_width(vertices))
     vertices = vertices * scale
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     centre = (lo + hi) / 2
@@ -149,9 +148,3 @@ def import_mesh(path, out_dir, scale: float = 1.0, fit_width: float | None = Non
     tmp.replace(scene_file)
     return ImportedMesh(scene_file, tuple(part_files), scale, tuple(float(e) for e in extent))
 
-
-def _widths(vertices: np.ndarray, yaws: np.ndarray) -> np.ndarray:
-    """Extent of the points across each horizontal yaw (m in the file's units)."""
-    axes = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)
-    proj = vertices[:, :2] @ axes.T
-    return proj.max(axis=0) - proj.min(axis=0)

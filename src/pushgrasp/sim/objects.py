@@ -335,14 +335,19 @@ def _mesh_points(d: dict, base_dir, where: str) -> np.ndarray:
     return pts
 
 
+def _refuse_unknown(d: dict, keys, where: str) -> None:
+    """ValueError naming the first field of d that is not one of keys."""
+    unknown = sorted(set(d) - set(keys))
+    if unknown:
+        raise ValueError(f"{where}: unknown field {unknown[0]!r}; the fields are "
+                         f"{', '.join(keys)}")
+
+
 def parse_part(d, base_dir, where: str) -> Part:
     """One part dict of scene format 2 (see parse_object)."""
     if not isinstance(d, dict):
         raise ValueError(f"{where} must be an object with type and size (or a mesh)")
-    unknown = sorted(set(d) - set(PART_KEYS))
-    if unknown:
-        raise ValueError(f"{where}: unknown field {unknown[0]!r}; the fields are "
-                         f"{', '.join(PART_KEYS)}")
+    _refuse_unknown(d, PART_KEYS, where)
     kind = d.get("type")
     if kind not in PART_TYPES:
         raise ValueError(f"{where}.type must be one of {', '.join(PART_TYPES)}, got {kind!r}")
@@ -391,10 +396,7 @@ def parse_object(d, base_dir=None, where: str = "object", sim: SimConfig | None 
     its frame, z up) below sim.gripper.max_opening."""
     if not isinstance(d, dict):
         raise ValueError(f"{where} must be an object with pose and parts")
-    unknown = sorted(set(d) - set(OBJECT_KEYS))
-    if unknown:
-        raise ValueError(f"{where}: unknown field {unknown[0]!r}; the fields are "
-                         f"{', '.join(OBJECT_KEYS)}")
+    _refuse_unknown(d, OBJECT_KEYS, where)
     parts = d.get("parts")
     if not isinstance(parts, list) or not parts:
         raise ValueError(f"{where}.parts must be a non-empty list of parts")

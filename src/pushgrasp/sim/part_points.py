@@ -10,19 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from pushgrasp.sim.objects import quat_to_rot
+
 ROUND_SEGMENTS = 24
 """Points per circle when a round part is turned into points (a 24-gon is within 0.9 % of the
 circle's radius)."""
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def matrix_to_quat(m) -> np.ndarray:
@@ -85,7 +77,7 @@ def part_points(part: dict) -> np.ndarray:
     """(N, 3) points of one part in the object frame, its pos and quat applied."""
     pts = _local_points(part)
     if "quat" in part:
-        pts = pts @ quat_to_matrix(part["quat"]).T
+        pts = pts @ quat_to_rot(part["quat"]).T
     return pts + np.asarray(part.get("pos", (0, 0, 0)), dtype=np.float64)
 
 

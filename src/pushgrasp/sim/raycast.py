@@ -14,6 +14,7 @@ only on the pixels under its bounding sphere, in one NumPy pass per part kind.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,10 +30,8 @@ _MARGIN = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
-class PartTable:
-    """Every part of a scene's objects, in their object frames (built once per scene).
-
-    kind (P,), obj (P,) the object index, pos (P, 3) and rot (P, 3, 3) in the object frame,
+class _Parts:
+    """Arrays of P parts: kind (P,), obj (P,) the object index, pos (P, 3) and rot (P, 3, 3),
     size (P, 3) (ellipsoid radii; cylinder/capsule radius and half length), planes (P, F, 4)
     padded with planes that hold everywhere, radius (P,) about the part's origin, vertices
     (P, V, 3) of a hull in its part frame (padded with repeats of its first)."""
@@ -45,6 +44,11 @@ class PartTable:
     planes: np.ndarray
     radius: np.ndarray
     vertices: np.ndarray
+
+
+class PartTable(_Parts):
+    """Every part of a scene's objects, pos and rot in their object frames (built once per
+    scene)."""
 
     @staticmethod
     def from_objects(specs) -> PartTable:
@@ -82,22 +86,11 @@ class PartTable:
                      self.radius[keep], self.vertices[keep])
 
 
-@dataclass(frozen=True, eq=False)
-class Posed:
-    """Parts placed in the world: the same fields as PartTable, pos and rot in the world."""
-
-    kind: np.ndarray
-    obj: np.ndarray
-    pos: np.ndarray
-    rot: np.ndarray
-    size: np.ndarray
-    planes: np.ndarray
-    radius: np.ndarray
-    vertices: np.ndarray
+class Posed(_Parts):
+    """Parts placed in the world: the fields of PartTable, pos and rot in the world."""
 
     def subset(self, mask: np.ndarray) -> Posed:
-        return Posed(*(getattr(self, f)[mask] for f in
-                       ("kind", "obj", "pos", "rot", "size", "planes", "radius", "vertices")))
+        return Posed(*(getattr(self, f.name)[mask] for f in dataclasses.fields(self)))
 
     def xy_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi), each (P, 2): the world x-y box that holds each part, exactly (from the
