@@ -38,7 +38,7 @@ def teacher_push(env, obs, info, pixel, grasp, directions: int):
     best = None
     for k in range(directions):
         phi = keep_on_table(pixel, float(np.angle(np.exp(2j * np.pi * k / directions))),
-                            env.sim_cfg)
+                            env.sim_cfg, np.asarray(obs["heightmap"]))
         action = make_action(1, push_start(np.asarray(obs["heightmap"]), pixel, phi), phi)
         trial = copy.deepcopy(env)
         after, _, _, _, after_info = trial.step(action)

@@ -176,3 +176,35 @@ def test_push_towards_the_edge_is_turned_to_stay_on_the_table():
     assert 0 < abs(phi) <= np.pi  # turned, by the least multiple of 15°
     assert np.isclose(abs(phi) % (np.pi / 12), 0, atol=1e-9) or np.isclose(
         abs(phi) % (np.pi / 12), np.pi / 12, atol=1e-9)
+
+
+def test_a_push_that_would_carry_a_row_off_the_table_is_turned_and_keeps_every_block():
+    """Four 3 cm cubes in a touching row from x = 0.06 to 0.18 m: pushing the first along +x
+    carries the whole row (its far end 6 cm past the edge margin). The centre rule alone lets
+    that push through and the end block leaves the workspace; with the heightmap the gate turns
+    it, and no block is lost."""
+    from pushgrasp.agents.base import make_action
+    from pushgrasp.agents.system import carries_off, keep_on_table, push_start
+    from pushgrasp.geometry import world_to_pixel_index
+
+    half = 0.015
+    xs = [0.075, 0.105, 0.135, 0.165 + 0.05]  # the last one 5 cm further: reached by the sweep
+    env = ClutterEnv(num_objects=4)
+
+    def reset():
+        return env.reset(seed=0, options={"scene": {
+            "half_sizes": [[half] * 3] * 4, "poses": [[x, 0.0, half, 1, 0, 0, 0] for x in xs]}})
+
+    obs, _ = reset()
+    hm = np.asarray(obs["heightmap"])
+    pixel = world_to_pixel_index(np.array([xs[0], 0.0]), env.sim_cfg)
+    assert keep_on_table(pixel, 0.0, env.sim_cfg) == 0.0  # the pushed cube alone stays on
+    assert carries_off(hm, push_start(hm, pixel, 0.0), 0.0, env.sim_cfg)
+    _, _, _, _, info = env.step(make_action(1, push_start(hm, pixel, 0.0), 0.0))
+    assert info["lost"] >= 1  # what the rule is for: the row's end was carried off
+
+    obs, _ = reset()
+    phi = keep_on_table(pixel, 0.0, env.sim_cfg, hm)
+    assert phi != 0.0 and not carries_off(hm, push_start(hm, pixel, phi), phi, env.sim_cfg)
+    _, _, _, _, info = env.step(make_action(1, push_start(hm, pixel, phi), phi))
+    assert info["lost"] == 0

@@ -59,7 +59,7 @@ RANGES = {
     "train-vpg": (("steps", ">0"), ("lr", ">0"), ("threads", "≥0"), ("checkpoint_every", "≥0")),
     "pipeline": (("episodes", ">0"), ("workers", ">0"), ("epochs", ">0"), ("grasps", ">0"),
                  ("pushes", "≥0"), ("push_episodes", ">0"), ("eval_episodes", "≥0"),
-                 ("vpg_steps", "≥0")),
+                 ("vpg_steps", "≥0"), ("push_teacher", "≥0")),
 }
 """Numeric options checked by `preflight` when given (common.RULES: >0 positive, ≥0, [0,1])."""
 

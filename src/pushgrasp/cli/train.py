@@ -114,7 +114,8 @@ def cmd_pipeline(args) -> int:
                      pushes=args.pushes, family=args.family, oracle=args.oracle,
                      vpg_steps=args.vpg_steps, push_episodes=args.push_episodes,
                      explore_clearance=args.explore_clearance, camera=args.camera,
-                     command=command_line(), mixture_weights=_mixture(args.mixture))
+                     command=command_line(), mixture_weights=_mixture(args.mixture),
+                     push_teacher=args.push_teacher)
     print(json.dumps(s, indent=1))
     return 0
 
@@ -269,6 +270,9 @@ def _add_pipeline(subparsers, c, p, g) -> None:
                    help="also train the push agent on this many pushes (e.g. 400)")
     s.add_argument("--push-episodes", type=int, default=None,
                    help="at most this many push-training episodes (default: PushRLConfig's)")
+    s.add_argument("--push-teacher", type=int, default=0, metavar="EPISODES",
+                   help="with --pushes: first start the push agent from a lookahead teacher's "
+                        "labels on this many training scenes (0: push RL from scratch)")
     family_option(s, c.scene_family)
     s.add_argument("--oracle", choices=["oracle-free", "oracle"], default=c.oracle,
                    help="labelling oracle (default %(default)s)")

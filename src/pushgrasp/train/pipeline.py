@@ -34,13 +34,15 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
                  pushes: int = 0, family: str = "mixture", oracle: str = "oracle-free",
                  vpg_steps: int = 0, push_episodes: int | None = None,
                  explore_clearance: bool = True, camera: str = "exact",
-                 command: str = "", mixture_weights=None) -> dict:
+                 command: str = "", mixture_weights=None, push_teacher: int = 0) -> dict:
     """collect → pretrain → train grasp (→ train push when pushes > 0) from scratch; writes the
     weights + cards into out_dir, each stage's logs and checkpoints under out_dir/logs/, and a
     timing summary pipeline.json. With vpg_steps > 0 both VPG baselines are trained for that
     many actions each in a second process, beside our stages after the collection (the two
     cores are then shared: one for them, one for ours). camera is what every stage's agent sees
-    (SimConfig.camera; VPG's included). command is recorded in every model card."""
+    (SimConfig.camera; VPG's included). command is recorded in every model card. push_teacher
+    > 0 starts the push agent from a lookahead teacher's labels on that many scenes
+    (train/push_teacher.py) before push RL."""
     from pushgrasp.train.collect import CollectConfig, collect
     from pushgrasp.train.grasp_rl import GraspRLConfig, run_grasp_rl
     from pushgrasp.train.pretrain import PretrainConfig, run_pretrain
@@ -71,9 +73,8 @@ def run_pipeline(out_dir: str, data: str, episodes: int, workers: int, epochs: i
                  str(out / "logs" / "grasp"), data, command=cmd, progress=progress)
     times["train_grasp_s"] = time.perf_counter() - t
     if pushes > 0:
-        t = time.perf_counter()
-        _train_push(gr, out, pushes, push_episodes, family, camera, cmd, progress, mixture)
-        times["train_push_s"] = time.perf_counter() - t
+        times.update(_push_stages(gr, out, pushes, push_episodes, push_teacher, family, camera,
+                                  cmd, progress, mixture))
     if vpg_job is not None:
         times.update(vpg_job.result())
         vpg_pool.shutdown()
@@ -97,13 +98,40 @@ def _start_vpg(steps: int, family: str, out: Path, cmd: str, camera: str, mixtur
     return pool, pool.submit(_train_vpg_variants, steps, family, str(out), cmd, camera, mixture)
 
 
+def _push_stages(gr: str, out: Path, pushes: int, push_episodes, push_teacher: int,
+                 family: str, camera: str, cmd: str, progress: bool, mixture) -> dict:
+    """The lookahead teacher's start (if push_teacher > 0), then push RL; their times."""
+    times, t = {}, time.perf_counter()
+    init = None
+    if push_teacher > 0:
+        init = _push_teacher(gr, out, push_teacher, family, camera, cmd, progress, mixture)
+        times["push_teacher_s"] = time.perf_counter() - t
+        t = time.perf_counter()
+    _train_push(gr, out, pushes, push_episodes, family, camera, cmd, progress, mixture, init)
+    times["train_push_s"] = time.perf_counter() - t
+    return times
+
+
+def _push_teacher(gr: str, out: Path, episodes: int, family: str, camera: str, cmd: str,
+                  progress: bool, mixture=None) -> str:
+    """The lookahead teacher's start for the push agent against the grasp agent in gr; returns
+    the weights file it wrote."""
+    from pushgrasp.train.push_teacher import PushTeacherConfig, run_push_teacher
+
+    path = str(out / "push_teacher.safetensors")
+    run_push_teacher(gr, path, PushTeacherConfig(episodes=episodes, scene_family=family,
+                                                 camera=camera, mixture_weights=mixture),
+                     str(out / "logs" / "push_teacher"), command=cmd, progress=progress)
+    return path
+
+
 def _train_push(gr: str, out: Path, pushes: int, push_episodes: int | None, family: str,
-                camera: str, cmd: str, progress: bool, mixture=None) -> None:
-    """The push stage against the grasp agent in gr."""
+                camera: str, cmd: str, progress: bool, mixture=None, init=None) -> None:
+    """The push stage against the grasp agent in gr (from the push weights init, if given)."""
     from pushgrasp.train.push_rl import PushRLConfig, run_push_rl
 
     push_cfg = PushRLConfig(pushes=pushes, scene_family=family, camera=camera,
-                            mixture_weights=mixture)
+                            mixture_weights=mixture, init=init)
     if push_episodes:
         push_cfg = dataclasses.replace(push_cfg, max_episodes=push_episodes)
     run_push_rl(gr, str(out / "push.safetensors"), push_cfg, str(out / "logs" / "push"),

@@ -85,6 +85,9 @@ class PushRLConfig:
     replay_capacity: int = 5000
     push_noise: float = 0.5
     """Std (rad) of the Gaussian exploration noise on φ."""
+    init: str | None = None
+    """Push weights to start from (the lookahead teacher's, train/push_teacher.py); None: the
+    push nets are initialised from ``seed``."""
     train_grasp: bool = False
     """Keep training the grasp agent's angle branch (co-training) instead of freezing it."""
     checkpoint_every: int = 50
@@ -301,13 +304,15 @@ def run_push_rl(grasp_weights: str, out: str, cfg: PushRLConfig, run_dir: str,
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
     from pushgrasp.eval.viz import plot_push_curve
     from pushgrasp.models.push import PushNets
-    from pushgrasp.weights import load_card, save_weights
+    from pushgrasp.weights import load_card, load_weights, save_weights
 
     grasp = DualBranchGraspPolicy(weights=grasp_weights)
     if not cfg.train_grasp:
         grasp.nets.requires_grad_(False)
     torch.manual_seed(cfg.seed)  # the push nets' initial weights come from the seed
     nets = PushNets()
+    if cfg.init:
+        load_weights(nets, cfg.init)
     trainer = PushTrainer(cfg, grasp, nets, run_dir)
     if resume:
         trainer.load_checkpoint()
@@ -321,6 +326,7 @@ def run_push_rl(grasp_weights: str, out: str, cfg: PushRLConfig, run_dir: str,
                  "R_push over the next 3 grasps",
         "parameters": int(sum(p.numel() for p in nets.parameters())),
         "grasp_weights": grasp_weights, "grasp_card": load_card(grasp_weights) or None,
+        "init_card": load_card(cfg.init) if cfg.init else None,
         "push_rl_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(cfg.sim()),
         "seed_range": [cfg.seed_start, cfg.seed_start + trainer.episode],
         "steps": metrics["pushes"], "wall_s": metrics["wall_s"], "resumes": metrics["resumes"],

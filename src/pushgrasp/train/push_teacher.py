@@ -1,0 +1,258 @@
+"""Stage 3a: start the push agent from a lookahead teacher's labels, before push RL.
+
+R_push (Eq. 3) scores one executed direction per push, three grasps later, so push RL on a CPU
+budget sees a few hundred noisy rewards for a 2-D action: the shipped push agent's directions
+opened tight clusters barely better than chance. This stage gives the push nets a start.
+
+Training scenes (seeds from ``seed_start``) are played by the full system with the frozen grasp
+agent. Wherever the gate pushes, the teacher tries ``directions`` evenly spaced directions, each
+on a copy of the simulator (the gate's own start pixel and edge rule), and labels direction k
+with r_k = (proposals of the grasp agent, up to ``candidates`` distinct ones, that pass the gate
+after the push) / candidates, or 0 if a block left the table. The best direction is executed, so
+later pushes are labelled on the scenes a good push agent reaches.
+
+The push critic then regresses r_k for every labelled direction and the actor ascends the
+critic (TD3's update with γ = 0 on a fixed dataset), with the patch rotated by 0°, 90°, 180° and
+270° and φ with it. The teacher needs the simulator, so it is a training signal only; the policy
+that comes out sees the heightmap patch alone, and push RL refines it on R_push as the paper
+trains it (``PushRLConfig.init``).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pushgrasp.config import (
+    DEFAULT_THRESHOLD,
+    ConfigError,
+    SimConfig,
+    check_training_family,
+    check_training_seeds,
+)
+
+
+@dataclass
+class PushTeacherConfig:
+    episodes: int = 80
+    """Training scenes to play (each push in them is labelled)."""
+    directions: int = 8
+    """Directions the teacher tries per push, evenly spaced over 360°."""
+    candidates: int = 12
+    """Distinct grasp proposals counted after each trial push (the gate's own GATE_ALTERNATIVES)."""
+    threshold: float = DEFAULT_THRESHOLD
+    seed_start: int = 800_000
+    """First training scene seed; the run's seeds stay below VALIDATION_SEED_START."""
+    seed: int = 0
+    objects: int = 25
+    scene_family: str = "mixture"
+    mixture_weights: tuple[float, ...] | None = None
+    camera: str = "exact"
+    randomize_physics: bool = True
+    """Label under per-episode randomised physics, like every other stage."""
+    epochs: int = 12
+    batch_size: int = 64
+    actor_lr: float = 3e-4
+    critic_lr: float = 1e-3
+    threads: int = 1
+
+    def sim(self) -> SimConfig:
+        mixture = {"mixture_weights": tuple(self.mixture_weights)} if self.mixture_weights else {}
+        return SimConfig(num_objects=self.objects, scene_family=self.scene_family,
+                         camera=self.camera, randomize_physics=self.randomize_physics,
+                         **mixture).validate()
+
+    def validate(self):
+        if self.episodes <= 0 or self.directions < 2 or self.candidates <= 0:
+            raise ConfigError("push teacher: episodes and candidates must be positive, "
+                              f"directions ≥ 2 (got {self.episodes}, {self.candidates}, "
+                              f"{self.directions})")
+        if self.epochs <= 0 or self.batch_size <= 0:
+            raise ConfigError("push teacher: epochs and batch_size must be positive")
+        check_training_seeds(self.seed_start, self.episodes)
+        check_training_family(self.scene_family)
+        return self
+
+
+def teacher_directions(directions: int) -> np.ndarray:
+    """The teacher's candidate φ: `directions` evenly spaced yaws in (−π, π]."""
+    return np.angle(np.exp(2j * np.pi * np.arange(directions) / directions))
+
+
+def passing_proposals(grasp, hm: np.ndarray, threshold: float, candidates: int) -> int:
+    """Distinct proposals of the grasp agent on hm that pass the gate (its memory untouched)."""
+    from pushgrasp.agents.system import further_proposals, passes_gate
+
+    return sum(passes_gate(d, threshold) for d in further_proposals(grasp, hm, [], candidates))
+
+
+def label_push(env, obs, info, pixel, grasp, cfg: PushTeacherConfig):
+    """(φ_k, r_k, action_k) for every teacher direction k of a push from `pixel`: each is
+    executed on a copy of env and scored by the proposals that pass the gate afterwards."""
+    from pushgrasp.agents.base import make_action
+    from pushgrasp.agents.system import keep_on_table, push_start
+
+    phis = teacher_directions(cfg.directions)
+    rewards, actions = np.zeros(len(phis)), []
+    for k, phi in enumerate(phis):
+        turned = keep_on_table(pixel, float(phi), env.sim_cfg, np.asarray(obs["heightmap"]))
+        action = make_action(1, push_start(np.asarray(obs["heightmap"]), pixel, turned), turned)
+        trial = copy.deepcopy(env)
+        after, _, _, _, after_info = trial.step(action)
+        if after_info["lost"] == info["lost"]:
+            rewards[k] = passing_proposals(grasp, after["heightmap"], cfg.threshold,
+                                           cfg.candidates) / cfg.candidates
+        actions.append(action)
+    return phis, rewards, actions
+
+
+def collect_labels(cfg: PushTeacherConfig, grasp_policy, progress: bool = True) -> dict:
+    """Play cfg.episodes training scenes with the full system, the teacher choosing every push;
+    return the labels: patch (N, P, P) float32, phi (N, K), reward (N, K), seed (N,)."""
+    from tqdm import tqdm
+
+    from pushgrasp.agents.system import FullSystemPolicy
+    from pushgrasp.env import ClutterEnv
+    from pushgrasp.models.push import PushNets
+
+    env = ClutterEnv(sim=cfg.sim())
+    system = FullSystemPolicy(grasp_policy, PushNets().eval(), cfg.threshold)
+    patches, phis, rewards, seeds = [], [], [], []
+    bar = tqdm(range(cfg.episodes), desc="push teacher", unit="ep", disable=not progress)
+    for e in bar:
+        seed = cfg.seed_start + e
+        system.reset(seed)
+        obs, info = env.reset(seed=seed)
+        done = not info["blocks"]["ids"].size
+        while not done:
+            action = system.act(obs, info)
+            d = system.last_decision
+            if d["choice"] == "push":
+                phi, r, actions = label_push(env, obs, info, d["pixel"], system.grasp, cfg)
+                best = int(np.argmax(r))
+                action = actions[best]
+                d["phi"] = float(action["angle"][0])
+                patches.append(np.asarray(d["patch"], np.float32))
+                phis.append(phi)
+                rewards.append(r)
+                seeds.append(seed)
+            obs, _, term, trunc, info = env.step(action)
+            done = term or trunc
+        bar.set_postfix(pushes=len(patches))
+    bar.close()
+    p = np.stack(patches) if patches else np.zeros((0, 24, 24), np.float32)
+    k = cfg.directions
+    return {"patch": p, "phi": np.asarray(phis, np.float64).reshape(-1, k),
+            "reward": np.asarray(rewards, np.float64).reshape(-1, k),
+            "seed": np.asarray(seeds, np.int64)}
+
+
+def rotated(labels: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every (patch, code, reward) pair of the labels under the four quarter turns: rotating the
+    patch by np.rot90 k times is the world turned by k·90°, so φ becomes φ + k·π/2
+    (geometry.direction_in_pixels)."""
+    from pushgrasp.geometry import encode_push_angle
+
+    patches, codes, rewards = [], [], []
+    n, kdir = labels["reward"].shape
+    for turn in range(4):
+        p = np.rot90(labels["patch"], turn, axes=(1, 2))
+        phi = labels["phi"] + turn * np.pi / 2
+        patches.append(np.repeat(p, kdir, axis=0))
+        codes.append(encode_push_angle(phi).reshape(-1, 2))
+        rewards.append(labels["reward"].reshape(-1))
+    return (np.concatenate(patches).astype(np.float32), np.concatenate(codes).astype(np.float32),
+            np.concatenate(rewards).astype(np.float32))
+
+
+def fit_push_nets(nets, labels: dict, cfg: PushTeacherConfig) -> dict:
+    """Train nets (PushNets) on the labels: TD3 with γ = 0 over the fixed, rotated dataset.
+    Returns the last epoch's mean critic loss and the mean critic value of the actor's φ."""
+    from pushgrasp.models.grasp import normalize_heights
+    from pushgrasp.train.td3 import TD3, AngleBatch, TD3Config
+
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    patch, code, reward = rotated(labels)
+    if not len(reward):
+        return {"critic_loss": None, "pairs": 0}
+    x = normalize_heights(patch)[:, None]
+    code_t, reward_t = torch.as_tensor(code), torch.as_tensor(reward)
+    td3 = TD3(nets.actor, nets.critic, TD3Config(actor_lr=cfg.actor_lr, critic_lr=cfg.critic_lr,
+                                                 bc_weight=0.0, policy_delay=2))
+    nets.train()
+    losses = []
+    for _ in range(cfg.epochs):
+        order = rng.permutation(len(reward))
+        losses = []
+        for start in range(0, len(order), cfg.batch_size):
+            idx = torch.as_tensor(order[start:start + cfg.batch_size])
+            b = AngleBatch(x[idx], code_t[idx], reward_t[idx], x[idx], torch.ones(len(idx)))
+            losses.append(td3.update(b)["critic_loss"])
+    nets.eval()
+    with torch.no_grad():
+        q = nets.critic.q1(x, nets.actor(x)).mean().item()
+    return {"critic_loss": float(np.mean(losses)), "actor_q": q, "pairs": int(len(reward))}
+
+
+def run_push_teacher(grasp_weights: str, out: str, cfg: PushTeacherConfig, run_dir: str,
+                     command: str = "", progress: bool = True) -> dict:
+    """Label pushes against the grasp agent in grasp_weights, fit push nets, write out + model
+    card. The labels are kept as run_dir/labels.npz and reused when the stage is rerun with the
+    same config (the fit alone takes a minute or two)."""
+    import json
+
+    from pushgrasp.agents.grasp import DualBranchGraspPolicy
+    from pushgrasp.models.push import PushNets
+    from pushgrasp.weights import load_card, save_weights
+
+    cfg.validate()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    run = Path(run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    stored, labels_path = run / "labels.json", run / "labels.npz"
+    fit_fields = ("epochs", "batch_size", "actor_lr", "critic_lr", "threads")
+    labelling = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in fit_fields}
+    record = json.dumps({"config": labelling, "grasp_weights": grasp_weights}, sort_keys=True)
+    t0 = time.perf_counter()
+    if labels_path.exists() and stored.exists() and stored.read_text() == record:
+        with np.load(labels_path) as z:
+            labels = {k: z[k] for k in z.files}
+    else:
+        grasp = DualBranchGraspPolicy(weights=grasp_weights)
+        labels = collect_labels(cfg, grasp, progress=progress)
+        partial = run / "labels.partial.npz"
+        np.savez_compressed(partial, **labels)
+        os.replace(partial, labels_path)  # a stopped run never leaves half a file
+        stored.write_text(record)
+    collect_s = time.perf_counter() - t0
+    torch.manual_seed(cfg.seed)
+    nets = PushNets()
+    fit = fit_push_nets(nets, labels, cfg)
+    r = labels["reward"]
+    data = {"pushes": int(len(r)), "seeds": [cfg.seed_start, cfg.seed_start + cfg.episodes],
+            "mean_best_reward": float(r.max(1).mean()) if len(r) else None,
+            "mean_reward": float(r.mean()) if len(r) else None,
+            "no_direction_helps": int((r.max(1) == 0).sum()) if len(r) else 0}
+    card = {
+        "name": "push_teacher",
+        "architecture": "PushNets (AngleActor → [sinφ, cosφ] + twin AngleCritic)",
+        "stage": "push agent started from a lookahead teacher's labels (stage 3a, ours): TD3 "
+                 "with γ = 0 on the proposals that pass the gate after each of "
+                 f"{cfg.directions} trial directions",
+        "parameters": int(sum(p.numel() for p in nets.parameters())),
+        "grasp_weights": grasp_weights, "grasp_card": load_card(grasp_weights) or None,
+        "push_teacher_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(cfg.sim()),
+        "data": data, "metrics": {"fit": fit}, "wall_s": time.perf_counter() - t0,
+        "label_s": collect_s, "command": command, "run_dir": run_dir,
+    }
+    save_weights(nets, out, card=card)
+    return card

@@ -1,0 +1,80 @@
+"""The lookahead teacher that starts the push agent (train/push_teacher.py)."""
+
+import numpy as np
+import pytest
+
+from pushgrasp.agents.grasp import DualBranchGraspPolicy
+from pushgrasp.config import ConfigError
+from pushgrasp.env import ClutterEnv
+from pushgrasp.geometry import decode_push_angle, direction_in_pixels
+from pushgrasp.models.push import PushNets
+from pushgrasp.train.push_teacher import (
+    PushTeacherConfig,
+    fit_push_nets,
+    label_push,
+    rotated,
+    teacher_directions,
+)
+
+
+def test_a_quarter_turn_of_the_patch_turns_the_push_direction_by_90_degrees():
+    phi = 0.4
+    patch = np.zeros((1, 24, 24), np.float32)
+    step = np.rint(12 + 8 * direction_in_pixels(phi)).astype(int)
+    patch[0, step[0], step[1]] = 0.05  # a block 8 pixels from the centre along φ
+    labels = {"patch": patch, "phi": np.array([[phi]]), "reward": np.array([[1.0]])}
+    patches, codes, _ = rotated(labels)
+    for p, c in zip(patches, codes):
+        turned = decode_push_angle(c)
+        where = np.argwhere(p > 0)[0]
+        expect = np.rint(12 + 8 * direction_in_pixels(turned)).astype(int)
+        # np.rot90 turns about the array's centre (11.5, 11.5): within a pixel
+        assert np.abs(where - expect).max() <= 1
+
+
+def test_the_teacher_scores_every_direction_on_copies_and_leaves_the_scene_alone():
+    env = ClutterEnv(sim=PushTeacherConfig(objects=2, scene_family="pile").sim())
+    obs, info = env.reset(seed=3)
+    grasp = DualBranchGraspPolicy()
+    grasp.reset(3)
+    pixel = grasp.decide(obs["heightmap"]).pixel
+    before = env.scene.block_positions().copy()
+    cfg = PushTeacherConfig(directions=4, candidates=2)
+    phi, r, actions = label_push(env, obs, info, pixel, grasp, cfg)
+    again = label_push(env, obs, info, pixel, grasp, cfg)
+    assert np.allclose(phi, teacher_directions(4)) and len(actions) == 4
+    assert {int(a["primitive"]) for a in actions} == {1}
+    assert np.all((r >= 0) & (r <= 1)) and np.array_equal(r, again[1])  # same copies, same scores
+    assert np.array_equal(env.scene.block_positions(), before)  # the real scene never moved
+    moved = [np.abs(blocks_after(env, a) - before).max() for a in actions]
+    assert max(moved) > 0.02  # while the trial pushes did move a block
+
+
+def blocks_after(env, action):
+    import copy
+
+    trial = copy.deepcopy(env)
+    trial.step(action)
+    return trial.scene.block_positions()
+
+
+def test_the_fitted_actor_pushes_where_the_labels_say():
+    rng = np.random.default_rng(0)
+    n, best = 8, 1.0
+    patch = np.zeros((n, 24, 24), np.float32)
+    patch[:, :, :12] = rng.uniform(0.02, 0.05, size=(n, 24, 12))  # blocks on the left half
+    phis = np.tile(teacher_directions(8), (n, 1))
+    reward = np.exp(-4 * (1 - np.cos(phis - best)))  # best pushed along φ = 1 rad
+    cfg = PushTeacherConfig(epochs=40, batch_size=64)
+    nets = PushNets()
+    fit = fit_push_nets(nets, {"patch": patch, "phi": phis, "reward": reward}, cfg)
+    assert fit["pairs"] == n * 8 * 4
+    phi, _ = nets.direction(patch[0])
+    assert abs(np.angle(np.exp(1j * (phi - best)))) < np.radians(30)
+
+
+def test_a_bad_teacher_config_names_its_field():
+    with pytest.raises(ConfigError, match="directions"):
+        PushTeacherConfig(directions=1).validate()
+    with pytest.raises(ConfigError, match="seed"):
+        PushTeacherConfig(seed_start=899_990, episodes=20).validate()
