@@ -107,6 +107,28 @@ def test_gate_grasps_the_next_proposal_that_passes_before_it_pushes():
     assert list(none_pass.decisions[-1]["pixel"]) == [50, 50]  # pushed from the first proposal
 
 
+def test_the_best_response_takes_the_highest_q_alternative_above_the_alternatives_bar():
+    from pushgrasp.agents.system import ALTERNATIVE_THRESHOLD
+
+    hm = {"heightmap": np.zeros((100, 100), np.float32)}
+    below = ALTERNATIVE_THRESHOLD - 0.05  # passes τ = 0.7, not the alternatives' bar
+    ranked = [((50, 50), 0.2), ((70, 30), below), ((20, 20), 0.85), ((20, 80), 0.95)]
+    system = FullSystemPolicy(RankedStubGrasp(ranked), fixed_direction_nets(1.0), threshold=0.7)
+    system.reset(0)
+    action = system.act(hm, {})
+    # the highest Q, not the first alternative that passes
+    assert action["primitive"] == 0 and list(action["pixel"]) == [20, 80]
+    assert system.decisions[-1]["alternative"] == 3
+    only_below = FullSystemPolicy(RankedStubGrasp(ranked[:2]), fixed_direction_nets(1.0),
+                                  threshold=0.7)
+    only_below.reset(0)
+    assert only_below.act(hm, {})["primitive"] == 1  # an alternative under the bar is pushed
+    first = FullSystemPolicy(RankedStubGrasp([((50, 50), below)]), fixed_direction_nets(1.0),
+                             threshold=0.7)
+    first.reset(0)
+    assert first.act(hm, {})["primitive"] == 0  # the first proposal needs τ only
+
+
 def test_negative_alternatives_are_refused():
     with pytest.raises(ValueError, match="alternatives"):
         FullSystemPolicy(StubGrasp(0.5), PushNets(), alternatives=-1)

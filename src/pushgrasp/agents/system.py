@@ -8,8 +8,11 @@ the push agent pushes from the same pixel along its direction φ. Every decision
 
 The follower offers its best response (ours; the paper's gate judges the first proposal only):
 when the first proposal fails the gate, the grasp agent offers up to ``alternatives`` further
-ones, each its position branch's best pixel away from those already offered, and the first that
-passes (Q ≥ τ and clear) is grasped; the push comes only when none does. With the single
+ones, each its position branch's best pixel away from those already offered, and the one with
+the highest Q among those that pass (Q ≥ max(τ, ALTERNATIVE_THRESHOLD) and clear) is grasped;
+the push comes only when none does. The alternatives need the higher bar because the search
+picks the critic's overestimates: of the alternatives it took at Q in [0.7, 0.8) on 20
+validation scenes each of tight and packed, 2 of 25 held. With the single
 proposal the gate pushed in tight clusters where another block had a grasp that held (24 of 35
 pushes on 4 validation scenes were made while the antipodal oracle saw such a block), and in
 loose piles where the next-ranked block would have been grasped. ``decision["alternative"]``
@@ -63,6 +66,13 @@ GATE_ALTERNATIVES = 12
 judges the first proposal only). On 10 validation scenes (seeds 900 000+) of each family, 4, 12
 and 24 were tried: 12 and 24 gave the same decisions (the search stops when the position
 branch has nothing new to offer), 4 fewer of the gains."""
+ALTERNATIVE_THRESHOLD = 0.8
+"""Q an alternative proposal needs (or τ, if higher). Over 20 validation scenes (seeds
+900 000+) of each of tight, packed, pile and dense, grasp success / action efficiency were, with
+the first alternative at Q ≥ 0.7: 82.9 / 57.4, 94.9 / 81.6, 96.5 / 93.3, 96.0 / 94.0; with the
+highest-Q one at Q ≥ 0.7: 84.8 / 58.7, 94.4 / 81.4, 97.6 / 94.7, 97.3 / 95.2; at Q ≥ 0.8 (this):
+89.5 / 58.1, 95.2 / 80.3, 97.5 / 94.3, 97.3 / 93.8; the first at Q ≥ 0.85: 91.4 / 57.5,
+95.2 / 78.9, 96.9 / 93.3, 97.1 / 92.4."""
 ALTERNATIVE_RADIUS = 4
 """Pixels (2 cm) around each proposal already offered that the next one avoids, so that it
 lies on another block or another part of the same one."""
@@ -224,15 +234,18 @@ class FullSystemPolicy:
         self._before_push = None
 
     def _best_response(self, hm, first: GraspDecision) -> GraspDecision:
-        """The follower's best response: the first of up to ``alternatives`` further proposals
-        (each the position branch's best pixel outside ALTERNATIVE_RADIUS of its failures and
-        of those already offered, with its own θ, clearance and Q) whose grasp passes the gate;
-        else `first`. The grasp agent's failure memory is left as it was."""
+        """The follower's best response: of up to ``alternatives`` further proposals (each the
+        position branch's best pixel outside ALTERNATIVE_RADIUS of its failures and of those
+        already offered, with its own θ, clearance and Q), the highest-Q one whose grasp passes
+        the gate at max(τ, ALTERNATIVE_THRESHOLD); else `first`. The grasp agent's failure
+        memory is left as it was."""
         offered = [tuple(int(x) for x in first.pixel)]
+        bar = max(self.threshold, ALTERNATIVE_THRESHOLD)
+        best = None
         for d in further_proposals(self.grasp, hm, offered, self.alternatives):
-            if passes_gate(d, self.threshold):
-                return dataclasses.replace(d, alternative=len(offered) - 1)
-        return first
+            if passes_gate(d, bar) and (best is None or d.q > best.q):
+                best = dataclasses.replace(d, alternative=len(offered) - 1)
+        return best or first
 
     def act(self, obs: dict, info: dict, explore: bool = False) -> dict:
         if not isinstance(obs, dict) or "heightmap" not in obs:
