@@ -12,7 +12,7 @@ ones, each its position branch's best pixel away from those already offered, and
 the highest Q among those that pass (Q ≥ max(τ, ALTERNATIVE_THRESHOLD) and clear) is grasped;
 the push comes only when none does. The alternatives need the higher bar because the search
 picks the critic's overestimates: of the alternatives it took at Q in [0.7, 0.8) on 20
-validation scenes each of tight and packed, 2 of 25 held. With the single
+validation scenes each of tight and packed, 2 of 24 held. With the single
 proposal the gate pushed in tight clusters where another block had a grasp that held (24 of 35
 pushes on 4 validation scenes were made while the antipodal oracle saw such a block), and in
 loose piles where the next-ranked block would have been grasped. ``decision["alternative"]``
