@@ -224,7 +224,7 @@ def run_push_teacher(grasp_weights: str, out: str, cfg: PushTeacherConfig, run_d
     record = json.dumps({"config": labelling, "grasp_weights": grasp_weights}, sort_keys=True)
     t0 = time.perf_counter()
     if labels_path.exists() and stored.exists() and stored.read_text() == record:
-        with np.load(labels_path) as z:
+        with np.load(labels_path, allow_pickle=False) as z:
             labels = {k: z[k] for k in z.files}
     else:
         grasp = DualBranchGraspPolicy(weights=grasp_weights)
