@@ -75,7 +75,11 @@ class GripperConfig:
     does not snap shut and fling a neighbour off the table: with the first version's 5 N·s/m
     (4 m/s) that caused most lost blocks. Chosen on validation seeds (900 000+, training
     range) from 5, 10, 25 and 100: 25 lost no block and kept grasp success highest of the
-    damped settings; 100 (0.2 m/s) let blocks slip during the slow close."""
+    damped settings; 100 (0.2 m/s) let blocks slip during the slow close. Measured again at
+    today's friction and gate, 100 lost no block on pile, packed and dense validation scenes
+    with grasp success level, while 25 still flings neighbours in packed rows (docs/results.md,
+    "Losses"). Real grippers close slower than 0.8 m/s a finger (a WSG 50 at about 0.21), so
+    100 is the better value. It stays 25 until the agents, trained at 25, are retrained."""
     grasp_depth: float = 0.020
     """How far below the heightmap value at the pixel the fingertips descend."""
     min_tip_height: float = 0.004
