@@ -31,8 +31,8 @@ def main(folder: str) -> None:
     episodes = {json.loads(p.read_text())["episodes"] for p in root.glob("*.json")}
     print(f"Grasp success / action efficiency (%) on test seeds from 1 000 000, "
           f"{', '.join(map(str, sorted(episodes)))} episodes a cell; the physics is set for every "
-          f"contact (μ), every block (mass) or both fingers (closing speed, from the default 0.8 m/s; "
-          f"damping 100 N·s/m), the rest at the defaults.\n")
+          f"contact (μ), every block (mass) or both fingers (closing speed, from the default "
+          f"0.8 m/s; damping 100 N·s/m), the rest at the defaults.\n")
     print("| suite | policy | " + " | ".join(label for _, label in SETTINGS) + " |")
     print("|---|---|" + "---|" * len(SETTINGS))
     for suite in suites:
