@@ -413,6 +413,15 @@ def check_training_seeds(first: int, count: int = 1, name: str = "seed_start") -
                           f"start at {VALIDATION_SEED_START}, test seeds at {TEST_SEED_START})")
 
 
+def training_sim(num_objects: int, scene_family: str, camera: str, randomize_physics: bool,
+                 mixture_weights=None) -> SimConfig:
+    """The SimConfig of a training stage's scenes (every stage's ``sim()``; also recorded in its
+    model card): None mixture weights keep SimConfig's default mixture."""
+    mixture = {"mixture_weights": tuple(mixture_weights)} if mixture_weights else {}
+    return SimConfig(num_objects=num_objects, scene_family=scene_family, camera=camera,
+                     randomize_physics=randomize_physics, **mixture).validate()
+
+
 def check_training_family(family: str, name: str = "scene_family") -> None:
     """ConfigError unless `family` may be trained on: the held-out families
     (HELDOUT_FAMILIES) are for evaluation only, so that no training run sees their objects."""

@@ -38,6 +38,7 @@ from pushgrasp.config import (
     SimConfig,
     check_training_family,
     check_training_seeds,
+    training_sim,
 )
 
 DATA_KEYS = ("heightmap", "pixel", "yaw", "seed", "meta")
@@ -70,10 +71,8 @@ class CollectConfig:
     process for one worker, else local processes (``--set executor=ray`` scales out)."""
 
     def sim(self) -> SimConfig:
-        mixture = {"mixture_weights": tuple(self.mixture_weights)} if self.mixture_weights else {}
-        return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
-                         camera=self.camera, randomize_physics=self.randomize_physics,
-                         **mixture).validate()
+        return training_sim(self.num_objects, self.scene_family, self.camera,
+                            self.randomize_physics, self.mixture_weights)
 
     def validate(self) -> CollectConfig:
         if self.episodes <= 0:

@@ -35,6 +35,7 @@ from pushgrasp.config import (
     SimConfig,
     check_training_family,
     check_training_seeds,
+    training_sim,
 )
 from pushgrasp.models.grasp import GraspNets, normalize_heights
 from pushgrasp.rewards import angle_reward, position_reward
@@ -88,10 +89,8 @@ class GraspRLConfig:
 
     def sim(self) -> SimConfig:
         """The training scenes' SimConfig (also recorded in the model card)."""
-        mixture = {"mixture_weights": tuple(self.mixture_weights)} if self.mixture_weights else {}
-        return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
-                         camera=self.camera, randomize_physics=self.randomize_physics,
-                         **mixture).validate()
+        return training_sim(self.num_objects, self.scene_family, self.camera,
+                            self.randomize_physics, self.mixture_weights)
 
     def validate(self):
         if self.grasps < 0 or self.batch_size <= 0:

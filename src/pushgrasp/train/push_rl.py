@@ -42,6 +42,7 @@ from pushgrasp.config import (
     SimConfig,
     check_training_family,
     check_training_seeds,
+    training_sim,
 )
 from pushgrasp.eval.metrics import action_efficiency, grasp_success
 from pushgrasp.rewards import push_reward
@@ -99,10 +100,8 @@ class PushRLConfig:
 
     def sim(self) -> SimConfig:
         """The training scenes' SimConfig (also recorded in the model card)."""
-        mixture = {"mixture_weights": tuple(self.mixture_weights)} if self.mixture_weights else {}
-        return SimConfig(num_objects=self.objects, scene_family=self.scene_family,
-                         camera=self.camera, randomize_physics=self.randomize_physics,
-                         **mixture).validate()
+        return training_sim(self.objects, self.scene_family, self.camera, self.randomize_physics,
+                            self.mixture_weights)
 
     def validate(self):
         if not 0.0 <= self.threshold <= 1.0:

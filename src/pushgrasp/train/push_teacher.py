@@ -36,6 +36,7 @@ from pushgrasp.config import (
     SimConfig,
     check_training_family,
     check_training_seeds,
+    training_sim,
 )
 
 
@@ -64,10 +65,8 @@ class PushTeacherConfig:
     threads: int = 1
 
     def sim(self) -> SimConfig:
-        mixture = {"mixture_weights": tuple(self.mixture_weights)} if self.mixture_weights else {}
-        return SimConfig(num_objects=self.objects, scene_family=self.scene_family,
-                         camera=self.camera, randomize_physics=self.randomize_physics,
-                         **mixture).validate()
+        return training_sim(self.objects, self.scene_family, self.camera, self.randomize_physics,
+                            self.mixture_weights)
 
     def validate(self):
         if self.episodes <= 0 or self.directions < 2 or self.candidates <= 0:

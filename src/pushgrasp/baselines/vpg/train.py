@@ -77,6 +77,7 @@ from pushgrasp.config import (
     SimConfig,
     check_training_family,
     check_training_seeds,
+    training_sim,
 )
 from pushgrasp.train.checkpoint import load_optimizer, resume_run, rng_state
 from pushgrasp.train.replay import ReplayBuffer, vpg_fields
@@ -129,10 +130,8 @@ class VPGTrainConfig:
 
     def sim(self) -> SimConfig:
         """The training scenes' SimConfig (also recorded in the model card)."""
-        mixture = {"mixture_weights": tuple(self.mixture_weights)} if self.mixture_weights else {}
-        return SimConfig(num_objects=self.num_objects, scene_family=self.scene_family,
-                         camera=self.camera, randomize_physics=self.randomize_physics,
-                         **mixture).validate()
+        return training_sim(self.num_objects, self.scene_family, self.camera,
+                            self.randomize_physics, self.mixture_weights)
 
     def validate(self) -> VPGTrainConfig:
         if self.variant not in VARIANTS:
