@@ -6,7 +6,8 @@
 The full system plays validation scenes (seeds from 900 000). Wherever it pushes, the teacher
 tries ``--directions`` evenly spaced directions from a copy of the simulator (with the gate's own
 start pixel and edge rule) and keeps the one after which the most distinct proposals of the
-grasp agent (up to 12) pass the gate, less 3 per block pushed off the table. It uses the
+grasp agent (up to 12) pass the gate, a direction that pushed a block off the table scoring 0
+(the labels of train/push_teacher.py, which this script shares). It uses the
 simulator, so it is a measure of what a push agent could learn, not a policy for a robot.
 Prints pooled grasp success, action efficiency, pushes and lost blocks per episode.
 """
@@ -14,39 +15,21 @@ Prints pooled grasp success, action efficiency, pushes and lost blocks per episo
 from __future__ import annotations
 
 import argparse
-import copy
 
 import numpy as np
 import torch
 
 from pushgrasp.agents import registry
-from pushgrasp.agents.base import make_action
-from pushgrasp.agents.system import further_proposals, keep_on_table, passes_gate, push_start
-from pushgrasp.config import DEFAULT_THRESHOLD, VALIDATION_SEED_START, SimConfig
+from pushgrasp.config import VALIDATION_SEED_START, SimConfig
 from pushgrasp.env import ClutterEnv
-
-CANDIDATES = 12
-
-
-def passing_proposals(grasp, hm) -> int:
-    """Distinct proposals of the grasp agent that pass the gate on heightmap hm."""
-    return sum(passes_gate(d, DEFAULT_THRESHOLD)
-               for d in further_proposals(grasp, hm, [], CANDIDATES))
+from pushgrasp.train.push_teacher import PushTeacherConfig, label_push
 
 
 def teacher_push(env, obs, info, pixel, grasp, directions: int):
-    best = None
-    for k in range(directions):
-        phi = keep_on_table(pixel, float(np.angle(np.exp(2j * np.pi * k / directions))),
-                            env.sim_cfg, np.asarray(obs["heightmap"]))
-        action = make_action(1, push_start(np.asarray(obs["heightmap"]), pixel, phi), phi)
-        trial = copy.deepcopy(env)
-        after, _, _, _, after_info = trial.step(action)
-        lost = after_info["lost"] - info["lost"]
-        score = passing_proposals(grasp, after["heightmap"]) - 3 * lost
-        if best is None or score > best[0]:
-            best = (score, action)
-    return best[1]
+    """The teacher's push (train/push_teacher.label_push): the best of `directions` trials."""
+    _, rewards, actions = label_push(env, obs, info, pixel, grasp,
+                                     PushTeacherConfig(directions=directions))
+    return actions[int(np.argmax(rewards))]
 
 
 def main() -> None:
