@@ -19,7 +19,7 @@ settings=("mu0.5:gripper.finger_friction=0.5 block_friction=0.5"
           "mu1.5:gripper.finger_friction=1.5 block_friction=1.5"
           "mass0.5:block_density=250"
           "mass2:block_density=1000"
-          "close0.2:gripper.finger_damping=100")
+          "close0.8:gripper.finger_damping=25")
 for suite in ${SUITES:-pile packed tight}; do
   for entry in "${settings[@]}"; do
     name=${entry%%:*}

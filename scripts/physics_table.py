@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 SETTINGS = [("mu0.5", "μ 0.5"), ("mu0.8", "μ 0.8"), ("mu1.0", "μ 1.0"), ("mu1.5", "μ 1.5"),
-            ("mass0.5", "mass ×0.5"), ("mass2", "mass ×2"), ("close0.2", "fingers close 0.2 m/s")]
+            ("mass0.5", "mass ×0.5"), ("mass2", "mass ×2"), ("close0.8", "fingers close 0.8 m/s")]
 POLICIES = [("full", "Full system τ=0.7"), ("grasp", "Grasp agent"), ("vpg", "VPG"),
             ("vpg-grasp-only", "VPG grasp-only")]
 
@@ -32,7 +32,7 @@ def main(folder: str) -> None:
     print(f"Grasp success / action efficiency (%) on test seeds from 1 000 000, "
           f"{', '.join(map(str, sorted(episodes)))} episodes a cell; the physics is set for every "
           f"contact (μ), every block (mass) or both fingers (closing speed, from the default "
-          f"0.8 m/s; damping 100 N·s/m), the rest at the defaults.\n")
+          f"0.2 m/s; damping 25 N·s/m), the rest at the defaults.\n")
     print("| suite | policy | " + " | ".join(label for _, label in SETTINGS) + " |")
     print("|---|---|" + "---|" * len(SETTINGS))
     for suite in suites:

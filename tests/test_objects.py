@@ -19,7 +19,8 @@ from pushgrasp.sim.camera import HeightmapCamera
 from pushgrasp.sim.objects import ObjectSpec, Part, parse_object, quat_to_rot
 from pushgrasp.sim.scene import BlockSet, Scene, build_mjcf
 
-BOX_MJCF_SHA = "8f10699654a3a5f6049a70bb9a012745ce5fdfcc0ebed39d76c0c706e231e9dc"
+# the box MJCF at the defaults (finger_damping 100 since run v8)
+BOX_MJCF_SHA = "208755ff3faf375cbca748d81fb7f265317c414373686a707f33db7d7945c794"
 """sha256 of build_mjcf(SimConfig(), the BlockSet below) on main before objects existed."""
 
 

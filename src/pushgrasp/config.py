@@ -69,17 +69,15 @@ class GripperConfig:
     0.5–1.5 are in the README's robustness table."""
     finger_kp: float = 2000.0
     """Position-servo gain of each finger (N/m)."""
-    finger_damping: float = 25.0
+    finger_damping: float = 100.0
     """Viscous damping of each finger slide (N·s/m). The fingers close no faster than
-    finger_force / finger_damping (0.8 m/s), so a finger that slips off a block's top edge
-    does not snap shut and fling a neighbour off the table: with the first version's 5 N·s/m
-    (4 m/s) that caused most lost blocks. Chosen on validation seeds (900 000+, training
-    range) from 5, 10, 25 and 100: 25 lost no block and kept grasp success highest of the
-    damped settings; 100 (0.2 m/s) let blocks slip during the slow close. Measured again at
-    today's friction and gate, 100 lost no block on pile, packed and dense validation scenes
-    with grasp success level, while 25 still flings neighbours in packed rows (docs/results.md,
-    "Losses"). Real grippers close slower than 0.8 m/s a finger (a WSG 50 at about 0.21), so
-    100 is the better value. It stays 25 until the agents, trained at 25, are retrained."""
+    finger_force / finger_damping: 0.2 m/s a finger at 20 N. Real parallel grippers close at
+    most about that fast (a Schunk WSG 50 at 420 mm/s in all, 0.21 m/s a finger; a Robotiq
+    2F-85 at up to 150 mm/s in all). Faster fingers fling neighbours: the first version's 5
+    N·s/m (4 m/s) caused most lost blocks, and 25 (0.8 m/s, the default until the agents were
+    retrained for this value) still flung blocks out of packed rows. On validation scenes
+    (seeds 900 000+) with the agents trained at 25, 100 lost no block on pile, packed, tight
+    and dense scenes with grasp success level (docs/results.md, "Losses")."""
     grasp_depth: float = 0.020
     """How far below the heightmap value at the pixel the fingertips descend."""
     min_tip_height: float = 0.004
