@@ -66,8 +66,8 @@ done
 # learning curves of the shipped agents, from their training logs exported to results/training/
 "$PG" curves --eval pretrained=results/table-pile/rows/pretrained.json \
   --eval grasp=results/table-pile/rows/grasp.json \
-  --run results/training/grasp_rl_v6.json --out docs/fig3ab_grasp_training.png \
-  --push-run results/training/push_rl_v6_history.json --push-out docs/fig3c_push_training.png
+  --run results/training/grasp_rl_v8.json --out docs/fig3ab_grasp_training.png \
+  --push-run results/training/push_rl_v8_history.json --push-out docs/fig3c_push_training.png
 "$PG" benchmark --out results/benchmark.json
 "$PG" latency --decisions 30 --out results/latency.json
 for f in pile dense packed tight shapes novel novel-heldout; do

@@ -3,7 +3,8 @@
 # → train push, and the VPG baselines beside them with --vpg-steps), timed, then copy the
 # weights + model cards into the package. The shipped weights:
 #   EVAL=0 CAMERA=0 scripts/train_all.sh --episodes 150 --epochs 8 --grasps 1500 --pushes 800 \
-#       --push-episodes 150 --vpg-steps 8000          # ≈ 45 min on a 2-core CPU
+#       --push-episodes 150 --vpg-steps 8400          # ≈ 45 min on a 2-core CPU
+# (run v8 trained VPG to 8000 actions, then on to 8400 from its checkpoints: docs/training.md)
 # Every stage trains under randomised physics (SimConfig.randomize_physics) on the mixture of
 # pile, dense, packed and tight scenes.
 #   EVAL=20 scripts/train_all.sh ...   # also evaluate pretrained and grasp on 20 pile test seeds

@@ -126,8 +126,10 @@ BOX_ORACLE = [
     ["packed", 4, 43, 84, -1.3744467496871948, True],
     ["packed", 4, 29, 64, -0.39269909262657166, True],
     ["packed", 4, 78, 42, -0.7853981852531433, False],
-    ["packed", 4, 56, 49, -0.19634954631328583, True]]
-"""The oracle's actions on branch issue19-integrate, before the any-shape test (10 blocks)."""
+    ["packed", 4, 62, 45, 0.19634954631328583, True]]
+"""The oracle's actions on branch issue19-integrate, before the any-shape test (10 blocks). The
+last one follows the fallback grasp before it, whose outcome changed when the fingers' close
+slowed to 0.2 m/s (run v8)."""
 
 
 def test_the_oracle_acts_on_box_scenes_exactly_as_before():

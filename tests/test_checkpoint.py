@@ -360,7 +360,8 @@ def test_train_grasp_killed_20_times_at_random_instants_ends_with_the_uninterrup
                 if p.exitcode is None:
                     os.kill(p.pid, signal.SIGKILL)
             p.join(120)
-            text = log.read_text()
+            # a child killed before it opened its log (a loaded machine) left none
+            text = log.read_text() if log.exists() else ""
             if p.exitcode == -signal.SIGKILL:
                 kills, resume = kills + 1, True
                 continue

@@ -84,7 +84,7 @@ def test_curves_draw_from_the_shipped_training_logs_on_a_fresh_clone(tmp_path):
     root = Path(__file__).resolve().parents[1]
     rows = root / "results" / "table-pile" / "rows"
     assert main(["curves", "--eval", f"grasp={rows / 'grasp.json'}",
-                 "--run", str(root / "results/training/grasp_rl_v6.json"),
-                 "--push-run", str(root / "results/training/push_rl_v6_history.json"),
+                 "--run", str(root / "results/training/grasp_rl_v8.json"),
+                 "--push-run", str(root / "results/training/push_rl_v8_history.json"),
                  "--out", str(tmp_path / "ab.png"), "--push-out", str(tmp_path / "c.png")]) == 0
     assert (tmp_path / "ab.png").stat().st_size > 10_000 and (tmp_path / "c.png").is_file()
