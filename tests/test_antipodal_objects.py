@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 from pushgrasp.agents import antipodal, clearance
 from pushgrasp.agents.oracle import FreeSideOraclePolicy
 from pushgrasp.agents.pad_contact import object_centroid, posed_hulls
-from pushgrasp.config import SimConfig
+from pushgrasp.config import GripperConfig, SimConfig
 from pushgrasp.env import ClutterEnv, make_family_env
 from pushgrasp.geometry import pixel_to_world
 from pushgrasp.sim import shapes
@@ -126,16 +126,16 @@ BOX_ORACLE = [
     ["packed", 4, 43, 84, -1.3744467496871948, True],
     ["packed", 4, 29, 64, -0.39269909262657166, True],
     ["packed", 4, 78, 42, -0.7853981852531433, False],
-    ["packed", 4, 62, 45, 0.19634954631328583, True]]
-"""The oracle's actions on branch issue19-integrate, before the any-shape test (10 blocks). The
-last one follows the fallback grasp before it, whose outcome changed when the fingers' close
-slowed to 0.2 m/s (run v8)."""
+    ["packed", 4, 56, 49, -0.19634954631328583, True]]
+"""The oracle's actions on branch issue19-integrate, before the any-shape test (10 blocks), at
+that branch's finger damping of 25 N·s/m (a fallback grasp's outcome depends on the close)."""
 
 
 def test_the_oracle_acts_on_box_scenes_exactly_as_before():
     rows = []
     for family in ("pile", "packed"):
-        env = make_family_env(family, num_objects=10)
+        env = make_family_env(family, SimConfig(gripper=GripperConfig(finger_damping=25.0)),
+                              num_objects=10)
         oracle = FreeSideOraclePolicy(env.sim_cfg)
         for seed in (3, 4):
             obs, info = env.reset(seed=seed)

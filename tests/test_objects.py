@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial import Delaunay
 
 from pushgrasp import scenes
-from pushgrasp.config import SimConfig
+from pushgrasp.config import GripperConfig, SimConfig
 from pushgrasp.env import ClutterEnv
 from pushgrasp.geometry import pixel_centres, world_to_pixel_index
 from pushgrasp.sim import rgbd_camera as rc
@@ -19,9 +19,10 @@ from pushgrasp.sim.camera import HeightmapCamera
 from pushgrasp.sim.objects import ObjectSpec, Part, parse_object, quat_to_rot
 from pushgrasp.sim.scene import BlockSet, Scene, build_mjcf
 
-# the box MJCF at the defaults (finger_damping 100 since run v8)
-BOX_MJCF_SHA = "208755ff3faf375cbca748d81fb7f265317c414373686a707f33db7d7945c794"
-"""sha256 of build_mjcf(SimConfig(), the BlockSet below) on main before objects existed."""
+BOX_MJCF_SHA = "8f10699654a3a5f6049a70bb9a012745ce5fdfcc0ebed39d76c0c706e231e9dc"
+"""sha256 of build_mjcf(SimConfig(), the BlockSet below) on main before objects existed, when
+the fingers' damping was 25 N·s/m (PRE_V8_SIM)."""
+PRE_V8_SIM = SimConfig(gripper=GripperConfig(finger_damping=25.0))
 
 
 def _quat(axis, angle):
@@ -72,7 +73,7 @@ def _mujoco_heightmap(scene: Scene) -> np.ndarray:
 def test_box_mjcf_is_the_main_branch_text():
     blocks = BlockSet(np.array([[0.01, 0.02, 0.015], [0.025, 0.012, 0.02]]),
                       np.array([[0.1, 0.5, 0.9], [0.9, 0.2, 0.3]]))
-    assert hashlib.sha256(build_mjcf(SimConfig(), blocks).encode()).hexdigest() == BOX_MJCF_SHA
+    assert hashlib.sha256(build_mjcf(PRE_V8_SIM, blocks).encode()).hexdigest() == BOX_MJCF_SHA
 
 
 def test_box_objects_are_simulated_as_blocks():
