@@ -8,6 +8,8 @@ import json
 import sys
 from pathlib import Path
 
+from pushgrasp.config import GripperConfig
+
 SETTINGS = [("mu0.5", "μ 0.5"), ("mu0.8", "μ 0.8"), ("mu1.0", "μ 1.0"), ("mu1.5", "μ 1.5"),
             ("mass0.5", "mass ×0.5"), ("mass2", "mass ×2"), ("close0.8", "fingers close 0.8 m/s")]
 POLICIES = [("full", "Full system τ=0.7"), ("grasp", "Grasp agent"), ("vpg", "VPG"),
@@ -24,6 +26,12 @@ def cell(path: Path) -> str:
     return text
 
 
+def _default_closing_speed() -> float:
+    """Top speed of one finger at the default force and damping (m/s)."""
+    g = GripperConfig()
+    return g.finger_force / g.finger_damping
+
+
 def main(folder: str) -> None:
     root = Path(folder)
     order = ["pile", "dense", "packed", "tight"]
@@ -32,7 +40,7 @@ def main(folder: str) -> None:
     print(f"Grasp success / action efficiency (%) on test seeds from 1 000 000, "
           f"{', '.join(map(str, sorted(episodes)))} episodes a cell; the physics is set for every "
           f"contact (μ), every block (mass) or both fingers (closing speed, from the default "
-          f"0.2 m/s; damping 25 N·s/m), the rest at the defaults.\n")
+          f"{_default_closing_speed():.1f} m/s; damping 25 N·s/m), the rest at the defaults.\n")
     print("| suite | policy | " + " | ".join(label for _, label in SETTINGS) + " |")
     print("|---|---|" + "---|" * len(SETTINGS))
     for suite in suites:
