@@ -31,6 +31,7 @@ import numpy as np
 from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
+from pushgrasp.agents.face_align import aligned_yaws
 from pushgrasp.agents.memory import FailureMemory, avoid_all
 from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import decode_grasp_angle, encode_grasp_angle, wrap_half_turn, zero_pad
@@ -90,7 +91,7 @@ class DualBranchGraspPolicy:
     def __init__(self, nets: GraspNets | None = None, weights=None, epsilon: float = 0.0,
                  angle_noise: float = 0.0, avoid_failed: bool = True, avoid_radius: int = 2,
                  mask_table: bool = True, centre: bool = True, clearance: bool = True,
-                 explore_clearance: bool = False, sim: SimConfig | None = None,
+                 align: bool = True, explore_clearance: bool = False, sim: SimConfig | None = None,
                  name: str | None = None, runtime: str = "torch"):
         from pushgrasp.weights import load_weights
 
@@ -107,6 +108,7 @@ class DualBranchGraspPolicy:
         self.mask_table = mask_table
         self.centre = centre
         self.clearance = clearance
+        self.align = align
         self.explore_clearance = explore_clearance
         if name:
             self.name = name
@@ -213,6 +215,10 @@ class DualBranchGraspPolicy:
             theta = float(np.mod(theta + self.rng.normal(0, self.angle_noise) + np.pi / 2, np.pi)
                           - np.pi / 2)
             code = encode_grasp_angle(theta)
+        if self.align and not explore:
+            pixel, theta, code, clear = self._aligned_grasp(hm, scores, mask, pixel, theta,
+                                                            code, clear, patches)
+            patch, pt = patches(pixel)
         if self.centre and not explore:
             moved = centre_grasp(hm, pixel, theta, self.cfg)
             if not np.array_equal(moved, pixel) and (
@@ -251,6 +257,33 @@ class DualBranchGraspPolicy:
         k = int(np.argmax(robust_p - 1e-3 * off))
         th = float(clearance.angles()[k])
         return p, th, encode_grasp_angle(th), True
+
+    def _aligned_grasp(self, hm, scores, mask, pixel, theta, code, clear, patches):
+        """(pixel, θ, code, clear) turned onto the faces of the block at pixel
+        (`agents.face_align`). Where the clearance check is on and no face-aligned yaw at pixel
+        is clear, the best-ranked of the SEARCH_FIRST top pixels that has one is taken; where
+        none has, the proposal stays, with clear False (its grasp would slip: the full system
+        pushes). A proposal already without a clear grasp (clear False) is only turned."""
+        def fits(p, yaw):
+            return not clear or clearance.is_clear(hm, p, yaw, self.cfg)
+
+        def at(p, th):
+            return next((y for y in aligned_yaws(hm, p, th, self.cfg) if fits(p, y)), None)
+
+        yaw = at(pixel, theta)
+        if yaw is not None or not clear:
+            if yaw is None:
+                yaw = aligned_yaws(hm, pixel, theta, self.cfg)[0]
+            return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), clear
+        flat = np.flatnonzero(mask.ravel())
+        ranked = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:SEARCH_FIRST]
+        for r, c in zip(*np.divmod(ranked, hm.shape[1])):
+            p = np.array([r, c], dtype=np.int64)
+            th = float(decode_grasp_angle(self._code_at(p, patches(p)[1])))
+            yaw = at(p, th)
+            if yaw is not None:
+                return p, yaw, encode_grasp_angle(yaw), True
+        return pixel, theta, code, False
 
     def _best_clear(self, hm, scores, mask):
         """(pixel, its (NUM_ANGLES,) robustness) of the highest-scoring candidate with a robust

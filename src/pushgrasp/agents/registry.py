@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 GRASP_OPTIONS = ("epsilon", "angle_noise", "avoid_failed", "avoid_radius", "mask_table", "centre",
-                 "clearance", "explore_clearance", "runtime")
+                 "clearance", "align", "explore_clearance", "runtime")
 """Options of the dual-branch grasp agent (agents/grasp.py's DualBranchGraspPolicy)."""
 VPG_OPTIONS = ("avoid_failed", "avoid_radius")
 
@@ -121,7 +121,7 @@ _SPECS = [
     PolicySpec("grasp-paper", "the paper-faithful grasp agent (centre oracle, loose piles, no "
                "clearance check)", "pushgrasp.agents.grasp:build",
                weights={"weights": ("grasp-paper",)}, options=GRASP_OPTIONS,
-               fixed={"name": "grasp-paper", "clearance": False}, uses_sim=True, grid=True),
+               fixed={"name": "grasp-paper", "clearance": False, "align": False}, uses_sim=True, grid=True),
     PolicySpec("full", "the full system: the grasp agent, and a push when Q < τ or no grasp is "
                "clear", "pushgrasp.agents.system:build",
                weights={"weights": ("push",), "grasp_weights": ("grasp_for_push", "grasp")},

@@ -1,0 +1,96 @@
+"""Turn a proposed grasp onto the faces of the block it closes on (a heightmap-only refinement).
+
+At a real gripper's friction a parallel-jaw grasp holds only when its closing axis lies within
+the friction cone of the faces it presses (27° at μ = 0.5, `agents.antipodal`). The angle actor
+regresses [sin2θ, cos2θ]; where a block can be closed across either pair of its side faces (a
+cube, or any block both of whose sides fit the opening) the labels it learned from hold two
+modes 90° apart, 180° apart in the code, and a regression between them points 45° off both. On
+validation scenes at μ = 0.5 (seeds 900 000+, 10 episodes each) almost every failed grasp of
+the grasp agent closed more than 27° off the nearest face normal: 52 of 55 on dense scenes and
+24 of 25 on piles, while grasps within 19° of a face failed 1 time in 321.
+
+So the top surface of the block at the grasp pixel is found in the heightmap (the connected
+pixels within SAME_SURFACE of the pixel's height), and its minimum-area bounding rectangle, over
+ANGLE_STEP steps, gives the block's side-face directions. θ is turned to the nearer of the two
+whose width fits the opening, when the surface is a rectangle (it fills at least
+MIN_RECTANGULARITY of the bounding rectangle: not a merge of touching blocks, not a curved
+object) and the turn is needed (θ more than ALIGNED off a face direction).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from pushgrasp.config import OCCUPIED_HEIGHT, SimConfig
+from pushgrasp.geometry import pixel_to_world, wrap_half_turn
+from pushgrasp.sim.families import FIT_MARGIN
+
+SAME_SURFACE = 0.006
+"""Pixels within this height (m) of the grasp pixel's belong to the same block top."""
+WINDOW_PX = 12
+"""Half-size (pixels) of the window searched for the surface: 6 cm each way."""
+MIN_PIXELS = 4
+"""A surface of fewer pixels gives no direction."""
+ANGLE_STEP = np.radians(1.0)
+"""Resolution of the bounding-rectangle search."""
+MIN_RECTANGULARITY = 0.7
+"""A surface filling less of its bounding rectangle is not one block's top."""
+ALIGNED = np.radians(10.0)
+"""θ within this of a face direction is left as the actor proposed it."""
+
+_ANGLES = np.arange(0.0, np.pi / 2, ANGLE_STEP)
+
+
+def top_surface(heightmap: np.ndarray, pixel, window_px: int = WINDOW_PX,
+                tolerance: float = SAME_SURFACE) -> np.ndarray:
+    """(N, 2) (row, col) of the connected pixels within tolerance of the pixel's height."""
+    hm = np.asarray(heightmap)
+    r, c = int(pixel[0]), int(pixel[1])
+    r0, c0 = max(r - window_px, 0), max(c - window_px, 0)
+    win = hm[r0:r + window_px + 1, c0:c + window_px + 1]
+    h = float(hm[r, c])
+    same = (np.abs(win - h) <= tolerance) & (win > OCCUPIED_HEIGHT)
+    labels, _ = ndimage.label(same)
+    mine = labels[r - r0, c - c0]
+    if mine == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    rows, cols = np.nonzero(labels == mine)
+    return np.stack([rows + r0, cols + c0], axis=1)
+
+
+def face_directions(heightmap: np.ndarray, pixel, cfg: SimConfig):
+    """((yaw_a, width_a), (yaw_b, width_b)) of the top surface's bounding rectangle at pixel,
+    yaw_b = yaw_a + 90°, widths in metres along each; None where the surface is too small or
+    not rectangular."""
+    pts = top_surface(heightmap, pixel)
+    if len(pts) < MIN_PIXELS:
+        return None
+    xy = pixel_to_world(pts, cfg)
+    xy = xy - xy.mean(axis=0)
+    u = np.stack([np.cos(_ANGLES), np.sin(_ANGLES)], axis=1)  # (A, 2)
+    along, across = xy @ u.T, xy @ np.stack([-u[:, 1], u[:, 0]], axis=1).T
+    ext_a = np.ptp(along, axis=0) + cfg.pixel_size
+    ext_b = np.ptp(across, axis=0) + cfg.pixel_size
+    k = int(np.argmin(ext_a * ext_b))
+    if len(pts) * cfg.pixel_size ** 2 < MIN_RECTANGULARITY * ext_a[k] * ext_b[k]:
+        return None
+    a = float(_ANGLES[k])
+    return (a, float(ext_a[k])), (a + np.pi / 2, float(ext_b[k]))
+
+
+def aligned_yaws(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> list[float]:
+    """Yaws a grasp at pixel may close at, best first: theta itself where it lies within
+    ALIGNED of a face direction that fits the opening (or where no direction is known, or none
+    fits: the estimate cannot judge it), then the fitting face directions nearest theta
+    first."""
+    dirs = face_directions(heightmap, pixel, cfg)
+    if dirs is None:
+        return [theta]
+    limit = cfg.gripper.max_opening - 2 * FIT_MARGIN
+    fitting = [y for y, w in dirs if w <= limit]
+    if not fitting:
+        return [theta]
+    off = [abs(float(wrap_half_turn(y - theta))) for y in fitting]
+    order = [float(wrap_half_turn(fitting[i])) for i in np.argsort(off)]
+    return [theta, *order] if min(off) <= ALIGNED else order
