@@ -121,7 +121,8 @@ _SPECS = [
     PolicySpec("grasp-paper", "the paper-faithful grasp agent (centre oracle, loose piles, no "
                "clearance check)", "pushgrasp.agents.grasp:build",
                weights={"weights": ("grasp-paper",)}, options=GRASP_OPTIONS,
-               fixed={"name": "grasp-paper", "clearance": False, "align": False}, uses_sim=True, grid=True),
+               fixed={"name": "grasp-paper", "clearance": False, "align": False}, uses_sim=True,
+               grid=True),
     PolicySpec("full", "the full system: the grasp agent, and a push when Q < τ or no grasp is "
                "clear", "pushgrasp.agents.system:build",
                weights={"weights": ("push",), "grasp_weights": ("grasp_for_push", "grasp")},
