@@ -1,0 +1,73 @@
+"""Face alignment: a grasp is turned onto the side faces of the block it closes on."""
+
+import numpy as np
+
+from pushgrasp.agents import make_action, make_policy
+from pushgrasp.agents.antipodal import face_angles
+from pushgrasp.agents.face_align import aligned_yaws, face_directions
+from pushgrasp.config import SimConfig, replace
+from pushgrasp.env import ClutterEnv
+
+CFG = SimConfig()
+LOW = SimConfig(block_friction=0.5, gripper=replace(CFG.gripper, finger_friction=0.5))
+
+
+def _box(half, x, y, yaw):
+    return [half, [x, y, half[2], np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]]
+
+
+def _heightmap(boxes, sim=CFG):
+    scene = {"half_sizes": [b[0] for b in boxes], "poses": [b[1] for b in boxes]}
+    env = ClutterEnv(num_objects=len(boxes), sim=sim)
+    obs, info = env.reset(seed=0, options={"scene": scene})
+    return env, obs["heightmap"], info["blocks"]
+
+
+def _off_faces_deg(rot, yaw) -> float:
+    return float(np.degrees(face_angles(rot[None], np.array([yaw]))[0, 0]))
+
+
+def test_the_faces_of_a_lone_block_are_found_at_any_yaw():
+    for yaw in (0.0, 0.3, 0.5, 0.8, 1.2):
+        _, hm, truth = _heightmap([_box([0.02, 0.015, 0.015], 0.0, 0.0, yaw)])
+        (a, wa), (b, wb) = face_directions(hm, truth["pixel"][0], CFG)
+        assert _off_faces_deg(truth["rot"][0], a) < 4, yaw
+        widths = {round(wa, 3), round(wb, 3)}
+        # 4 × 3 cm, to the pixel (5 mm)
+        assert sorted(widths)[0] == np.clip(sorted(widths)[0], 0.025, 0.035)
+        assert sorted(widths)[-1] == np.clip(sorted(widths)[-1], 0.035, 0.045)
+
+
+def test_a_diagonal_proposal_is_turned_and_an_aligned_one_kept():
+    _, hm, truth = _heightmap([_box([0.0225] * 3, 0.0, 0.0, 0.5)])
+    p = truth["pixel"][0]
+    turned = aligned_yaws(hm, p, 0.5 + np.pi / 4, CFG)
+    assert _off_faces_deg(truth["rot"][0], turned[0]) < 4
+    assert aligned_yaws(hm, p, 0.55, CFG)[0] == 0.55  # 3° off a face: left as proposed
+
+
+def test_touching_blocks_that_make_no_rectangle_give_no_direction():
+    el = [_box([0.025, 0.01, 0.015], 0.0, 0.0, 0.0), _box([0.01, 0.025, 0.015], 0.035, 0.015, 0.0)]
+    _, hm, truth = _heightmap(el)
+    assert face_directions(hm, truth["pixel"][0], CFG) is None
+    assert aligned_yaws(hm, truth["pixel"][0], 0.7, CFG) == [0.7]
+
+
+def test_a_grasp_45_degrees_off_a_cube_slips_at_low_friction_and_the_turned_one_lifts():
+    cube = [_box([0.0225] * 3, 0.0, 0.0, 0.5)]
+    env, hm, truth = _heightmap(cube, LOW)
+    diagonal = 0.5 + np.pi / 4
+    *_, info = env.step(make_action(0, truth["pixel"][0], diagonal))
+    assert not info["grasp_success"]
+    env, hm, truth = _heightmap(cube, LOW)
+    yaw = aligned_yaws(hm, truth["pixel"][0], diagonal, LOW)[0]
+    *_, info = env.step(make_action(0, truth["pixel"][0], yaw))
+    assert info["grasp_success"]
+
+
+def test_the_shipped_grasp_agent_closes_across_the_faces_of_lone_cubes():
+    for yaw in (0.2, 0.5, 0.8):
+        _, hm, truth = _heightmap([_box([0.022] * 3, 0.0, 0.0, yaw)], LOW)
+        agent = make_policy("grasp", sim=LOW)
+        d = agent.decide(hm)
+        assert _off_faces_deg(truth["rot"][0], d.theta) <= 10, yaw
