@@ -71,3 +71,14 @@ def test_the_shipped_grasp_agent_closes_across_the_faces_of_lone_cubes():
         agent = make_policy("grasp", sim=LOW)
         d = agent.decide(hm)
         assert _off_faces_deg(truth["rot"][0], d.theta) <= 10, yaw
+
+
+def test_the_align_flag_reaches_the_policy_and_is_refused_where_it_means_nothing():
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-m", "pushgrasp.cli", "evaluate", "--policy", "vpg",
+                             "--no-align", "--episodes", "1", "--workers", "1"],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "align" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1

@@ -56,6 +56,8 @@ def _policy_kwargs(args) -> dict:
         kwargs["grasp_weights"] = args.grasp_weights
     if getattr(args, "clearance", None) is not None:
         kwargs["clearance"] = args.clearance
+    if getattr(args, "align", None) is not None:
+        kwargs["align"] = args.align
     return kwargs
 
 
@@ -216,6 +218,9 @@ def policy_options(p, default_text: str) -> None:
     p.add_argument("--clearance", action=argparse.BooleanOptionalAction, default=None,
                    help="grasp agents: the finger-clearance check at evaluation (default: "
                         "on, off for grasp-paper)")
+    p.add_argument("--align", action=argparse.BooleanOptionalAction, default=None,
+                   help="grasp agents: turn each grasp onto its block's faces "
+                        "(agents/face_align.py; default: on, off for grasp-paper)")
     p.add_argument("--objects", type=int, help="blocks per scene, 1 to 100 (default 25; 12 "
                                                "for shapes, novel and novel-heldout)")
     p.add_argument("--sim", action="append", metavar="KEY=VALUE",
