@@ -39,6 +39,8 @@ ALLOWED = {
     ("env.py", 0.25): "the push arrow's head length (a quarter of the push)",
     ("eval/drawing.py", 0.25): "the push arrow's head length (a quarter of the push)",
     ("sim/drawing.py", 0.25): "the push arrow's head length (a quarter of the push)",
+    ("agents/face_align.py", 0.7): "MIN_RECTANGULARITY (how much of its bounding rectangle a "
+                                   "block top fills)",
     ("sim/novel.py", 0.7): "a random sphere's largest radius (arbitrary units, before scaling)",
     ("sim/part_points.py", 0.25): "the ¼ of the rotation-matrix-to-quaternion formula",
     ("sim/shapes.py", 0.005): "FIT_MARGIN (a shape's width below the opening)",

@@ -82,3 +82,19 @@ def test_the_align_flag_reaches_the_policy_and_is_refused_where_it_means_nothing
                             capture_output=True, text=True)
     assert result.returncode == 2 and "align" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_the_gate_trusts_a_clear_face_aligned_grasp_whatever_q_and_nothing_else():
+    import dataclasses
+
+    from pushgrasp.agents.system import passes_gate
+
+    _, hm, truth = _heightmap([_box([0.022] * 3, 0.0, 0.0, 0.5)])
+    d = make_policy("grasp").decide(hm)
+    assert d.aligned is True and d.clear is True  # a lone cube: its faces are found and clear
+    low = dataclasses.replace(d, q=0.1)
+    assert passes_gate(low, 0.7, trust_aligned=True)
+    assert not passes_gate(low, 0.7)  # the paper's gate: Q alone
+    assert not passes_gate(dataclasses.replace(low, aligned=False), 0.7, trust_aligned=True)
+    assert not passes_gate(dataclasses.replace(d, clear=False), 0.7, trust_aligned=True)
+    assert make_policy("grasp", align=False).decide(hm).aligned is None

@@ -94,3 +94,13 @@ def aligned_yaws(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> 
     off = [abs(float(wrap_half_turn(y - theta))) for y in fitting]
     order = [float(wrap_half_turn(fitting[i])) for i in np.argsort(off)]
     return [theta, *order] if min(off) <= ALIGNED else order
+
+
+def is_face_aligned(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool:
+    """Whether the heightmap shows the block at pixel as a rectangle with a face direction that
+    fits the opening within ALIGNED of theta (an antipodal grasp by the heightmap alone)."""
+    dirs = face_directions(heightmap, pixel, cfg)
+    if dirs is None:
+        return False
+    limit = cfg.gripper.max_opening - 2 * FIT_MARGIN
+    return any(w <= limit and abs(float(wrap_half_turn(y - theta))) <= ALIGNED for y, w in dirs)

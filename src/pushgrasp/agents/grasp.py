@@ -31,7 +31,7 @@ import numpy as np
 from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
-from pushgrasp.agents.face_align import aligned_yaws
+from pushgrasp.agents.face_align import aligned_yaws, is_face_aligned
 from pushgrasp.agents.memory import FailureMemory, avoid_all
 from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import decode_grasp_angle, encode_grasp_angle, wrap_half_turn, zero_pad
@@ -68,6 +68,9 @@ class GraspDecision:
     """The position branch's score at pixel."""
     position_prob: float
     """sigmoid(position_score)."""
+    aligned: bool | None = None
+    """Whether the heightmap shows the grasp closing across its block's faces, with the fingers
+    clear (`agents.face_align.is_face_aligned`; None: alignment was not run)."""
     alternative: int = 0
     """Index of the proposal in the full system's best-response search (0: the first)."""
 
@@ -215,21 +218,32 @@ class DualBranchGraspPolicy:
             theta = float(np.mod(theta + self.rng.normal(0, self.angle_noise) + np.pi / 2, np.pi)
                           - np.pi / 2)
             code = encode_grasp_angle(theta)
-        if self.align and not explore:
+        aligned = None
+        if not explore:
+            pixel, theta, code, clear, aligned = self._refine(hm, scores, mask, pixel, theta,
+                                                              code, clear, patches)
+        patch, pt = patches(pixel)
+        q = net.critic_q(pt, code)
+        score = float(scores[pixel[0], pixel[1]])
+        return GraspDecision(pixel=pixel, theta=theta, code=code, q=q, patch=patch, clear=clear,
+                             aligned=aligned, position_score=score,
+                             position_prob=float(1 / (1 + np.exp(-score))))
+
+    def _refine(self, hm, scores, mask, pixel, theta, code, clear, patches):
+        """(pixel, θ, code, clear, aligned) of a greedy proposal after face alignment (with
+        ``align``) and centring (with ``centre``); aligned is None without ``align``."""
+        aligned = None
+        if self.align:
             pixel, theta, code, clear = self._aligned_grasp(hm, scores, mask, pixel, theta,
                                                             code, clear, patches)
-            patch, pt = patches(pixel)
-        if self.centre and not explore:
+        if self.centre:
             moved = centre_grasp(hm, pixel, theta, self.cfg)
             if not np.array_equal(moved, pixel) and (
                     not clear or clearance.is_clear(hm, moved, theta, self.cfg)):
                 pixel = moved
-                patch, pt = patches(pixel)
-        q = net.critic_q(pt, code)
-        score = float(scores[pixel[0], pixel[1]])
-        return GraspDecision(pixel=pixel, theta=theta, code=code, q=q, patch=patch, clear=clear,
-                             position_score=score,
-                             position_prob=float(1 / (1 + np.exp(-score))))
+        if self.align:
+            aligned = bool(clear) and is_face_aligned(hm, pixel, theta, self.cfg)
+        return pixel, theta, code, clear, aligned
 
     def _code_at(self, pixel, patch_norm) -> np.ndarray:
         """The angle actor's code at pixel of the heightmap decided on (once per pixel: the

@@ -26,6 +26,8 @@ from pathlib import Path
 GRASP_OPTIONS = ("epsilon", "angle_noise", "avoid_failed", "avoid_radius", "mask_table", "centre",
                  "clearance", "align", "explore_clearance", "runtime")
 """Options of the dual-branch grasp agent (agents/grasp.py's DualBranchGraspPolicy)."""
+FULL_OPTIONS = ("threshold", "alternatives", "trust_aligned", *GRASP_OPTIONS)
+"""Options of the full system (agents/system.py's build)."""
 VPG_OPTIONS = ("avoid_failed", "avoid_radius")
 
 
@@ -126,7 +128,7 @@ _SPECS = [
     PolicySpec("full", "the full system: the grasp agent, and a push when Q < τ or no grasp is "
                "clear", "pushgrasp.agents.system:build",
                weights={"weights": ("push",), "grasp_weights": ("grasp_for_push", "grasp")},
-               options=("threshold", "alternatives", *GRASP_OPTIONS), uses_sim=True, grid=True),
+               options=FULL_OPTIONS, uses_sim=True, grid=True),
     PolicySpec("grasp-camera", "the grasp agent trained on the noisy simulated depth camera "
                "(pipeline --camera projected-noisy; never pushes)", "pushgrasp.agents.grasp:build",
                weights={"weights": ("grasp-camera",)}, options=GRASP_OPTIONS,
@@ -142,7 +144,7 @@ _SPECS = [
     PolicySpec("full-objects", "the full system trained on a mixture with VPG's shapes and novel "
                "objects (run v7obj)", "pushgrasp.agents.system:build",
                weights={"weights": ("push-objects",), "grasp_weights": ("grasp-objects",)},
-               options=("threshold", "alternatives", *GRASP_OPTIONS), uses_sim=True, grid=True),
+               options=FULL_OPTIONS, uses_sim=True, grid=True),
     PolicySpec("vpg", "VPG baseline (push and grasp Q maps over 16 rotations)",
                "pushgrasp.baselines.vpg.policy:build", weights={"weights": ("vpg",)},
                options=VPG_OPTIONS, fixed={"name": "vpg"}, grid=True),

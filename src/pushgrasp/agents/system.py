@@ -18,6 +18,13 @@ pushes on 4 validation scenes were made while the antipodal oracle saw such a bl
 loose piles where the next-ranked block would have been grasped. ``decision["alternative"]``
 is the index of the proposal taken (0: the first).
 
+With ``trust_aligned`` (ours) a proposal that the heightmap shows closing across its block's
+faces with the fingers clear (``aligned``, `agents.face_align`) is grasped whatever Q says. The
+critic was trained on grasps made without face alignment (training explores without it), and it
+pushed where the turned grasps hold: on 8 dense validation scenes (seeds 900 000+) 2.0 pushes an
+episode at action efficiency 90.5%, against 0.38 and 96.6% with this rule, grasp success
+97.6% and 98.0%. Where no aligned grasp is clear, as in tight clusters, Q decides as before.
+
 Two rules keep the gate from pushing forever (the paper leaves this open; both are ours):
 
 * after a push that changed the scene (≥ ``CHANGED_PIXELS`` pixels moved by more than 1 cm) the
@@ -84,9 +91,10 @@ CHAIN_MARGIN = 0.01
 to the workspace edge."""
 
 
-def passes_gate(d: GraspDecision, threshold: float) -> bool:
-    """The gate grasps d: its critic's Q reaches τ and its fingers are not blocked."""
-    return d.q >= threshold and d.clear is not False
+def passes_gate(d: GraspDecision, threshold: float, trust_aligned: bool = False) -> bool:
+    """The gate grasps d: its critic's Q reaches τ (or, with trust_aligned, the heightmap shows
+    it closing across its block's faces: d.aligned), and its fingers are not blocked."""
+    return (d.q >= threshold or (trust_aligned and bool(d.aligned))) and d.clear is not False
 
 
 def further_proposals(grasp, hm: np.ndarray, offered: list, limit: int):
@@ -207,7 +215,7 @@ class FullSystemPolicy:
     def __init__(self, grasp_policy, push_nets, threshold: float = DEFAULT_THRESHOLD,
                  push_noise: float = 0.0,
                  max_consecutive_pushes: int = 3,
-                 alternatives: int = GATE_ALTERNATIVES):
+                 alternatives: int = GATE_ALTERNATIVES, trust_aligned: bool = True):
         if not 0.0 <= float(threshold) <= 1.0:
             raise ConfigError(f"threshold τ must be within [0, 1], got {threshold}")
         self.grasp = grasp_policy
@@ -219,6 +227,7 @@ class FullSystemPolicy:
         if int(alternatives) < 0:
             raise ConfigError(f"alternatives must be ≥ 0, got {alternatives}")
         self.alternatives = int(alternatives)
+        self.trust_aligned = bool(trust_aligned)
         self._pushes_in_row = 0
         self._before_push: np.ndarray | None = None
         self.rng = np.random.default_rng(0)
@@ -243,7 +252,7 @@ class FullSystemPolicy:
         bar = max(self.threshold, ALTERNATIVE_THRESHOLD)
         best = None
         for d in further_proposals(self.grasp, hm, offered, self.alternatives):
-            if passes_gate(d, bar) and (best is None or d.q > best.q):
+            if passes_gate(d, bar, self.trust_aligned) and (best is None or d.q > best.q):
                 best = dataclasses.replace(d, alternative=len(offered) - 1)
         return best or first
 
@@ -260,7 +269,8 @@ class FullSystemPolicy:
             else:
                 self.grasp.remember_failure(self.last_decision["pixel"])
         d = self.grasp.decide(hm, explore=explore)
-        if self.alternatives and not explore and not passes_gate(d, self.threshold):
+        passes = passes_gate(d, self.threshold, self.trust_aligned)
+        if self.alternatives and not explore and not passes:
             d = self._best_response(hm, d)
         self.grasp.acted_on(d)
         decision = {"pixel": d.pixel, "theta": d.theta, "q": d.q,
@@ -268,7 +278,7 @@ class FullSystemPolicy:
                     "alternative": d.alternative}
         forced = self._pushes_in_row >= self.max_consecutive_pushes
         decision["clear"] = d.clear
-        if passes_gate(d, self.threshold) or forced:
+        if passes_gate(d, self.threshold, self.trust_aligned) or forced:
             self._pushes_in_row = 0
             decision.update(choice="grasp", phi=None, forced=forced)
             action = make_action(0, d.pixel, d.theta)
@@ -289,7 +299,7 @@ class FullSystemPolicy:
 
 
 def build(weights, grasp_weights, threshold: float = DEFAULT_THRESHOLD,
-          alternatives: int = GATE_ALTERNATIVES, runtime: str = "onnx",
+          alternatives: int = GATE_ALTERNATIVES, runtime: str = "onnx", trust_aligned: bool = True,
           **kw) -> FullSystemPolicy:
     """Registry builder: the push agent's weights and the grasp agent's it was trained against
     (agents/registry.py's spec supplies the shipped defaults)."""
@@ -301,4 +311,5 @@ def build(weights, grasp_weights, threshold: float = DEFAULT_THRESHOLD,
     nets = PushNets()
     load_weights(nets, weights)
     nets.eval()
-    return FullSystemPolicy(grasp, nets, threshold=threshold, alternatives=alternatives)
+    return FullSystemPolicy(grasp, nets, threshold=threshold, alternatives=alternatives,
+                            trust_aligned=trust_aligned)

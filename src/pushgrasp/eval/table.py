@@ -110,7 +110,7 @@ ROWS: tuple[Row, ...] = (
     Row("full-0.8", "Full System τ=0.8", "full", {"threshold": 0.8},
         published=Published(PAPER, 1.0, 0.862, 0.739)),
     Row("full-0.7-first", "Full System τ=0.7, paper's gate (first proposal only)", "full",
-        {"threshold": DEFAULT_THRESHOLD, "alternatives": 0},
+        {"threshold": DEFAULT_THRESHOLD, "alternatives": 0, "trust_aligned": False},
         published=Published(PAPER, 1.0, 0.815, 0.764)),
 )
 
