@@ -77,11 +77,13 @@ def test_the_align_flag_reaches_the_policy_and_is_refused_where_it_means_nothing
     import subprocess
     import sys
 
-    result = subprocess.run([sys.executable, "-m", "pushgrasp.cli", "evaluate", "--policy", "vpg",
-                             "--no-align", "--episodes", "1", "--workers", "1"],
-                            capture_output=True, text=True)
-    assert result.returncode == 2 and "align" in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
+    for policy, flag in (("vpg", "--no-align"), ("grasp", "--no-trust-aligned")):
+        result = subprocess.run([sys.executable, "-m", "pushgrasp.cli", "evaluate", "--policy",
+                                 policy, flag, "--episodes", "1", "--workers", "1"],
+                                capture_output=True, text=True)
+        assert result.returncode == 2 and flag.removeprefix("--no-").replace("-", "_") in \
+            result.stderr, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
 
 
 def test_the_gate_trusts_a_clear_face_aligned_grasp_whatever_q_and_nothing_else():
