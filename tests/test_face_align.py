@@ -41,16 +41,17 @@ def test_the_faces_of_a_lone_block_are_found_at_any_yaw():
 def test_a_diagonal_proposal_is_turned_and_an_aligned_one_kept():
     _, hm, truth = _heightmap([_box([0.0225] * 3, 0.0, 0.0, 0.5)])
     p = truth["pixel"][0]
-    turned = aligned_yaws(hm, p, 0.5 + np.pi / 4, CFG)
+    dirs = face_directions(hm, p, CFG)
+    turned = aligned_yaws(dirs, 0.5 + np.pi / 4, CFG)
     assert _off_faces_deg(truth["rot"][0], turned[0]) < 4
-    assert aligned_yaws(hm, p, 0.55, CFG)[0] == 0.55  # 3° off a face: left as proposed
+    assert aligned_yaws(dirs, 0.55, CFG)[0] == 0.55  # 3° off a face: left as proposed
 
 
 def test_touching_blocks_that_make_no_rectangle_give_no_direction():
     el = [_box([0.025, 0.01, 0.015], 0.0, 0.0, 0.0), _box([0.01, 0.025, 0.015], 0.035, 0.015, 0.0)]
     _, hm, truth = _heightmap(el)
     assert face_directions(hm, truth["pixel"][0], CFG) is None
-    assert aligned_yaws(hm, truth["pixel"][0], 0.7, CFG) == [0.7]
+    assert aligned_yaws(None, 0.7, CFG) == [0.7]
 
 
 def test_a_grasp_45_degrees_off_a_cube_slips_at_low_friction_and_the_turned_one_lifts():
@@ -60,7 +61,7 @@ def test_a_grasp_45_degrees_off_a_cube_slips_at_low_friction_and_the_turned_one_
     *_, info = env.step(make_action(0, truth["pixel"][0], diagonal))
     assert not info["grasp_success"]
     env, hm, truth = _heightmap(cube, LOW)
-    yaw = aligned_yaws(hm, truth["pixel"][0], diagonal, LOW)[0]
+    yaw = aligned_yaws(face_directions(hm, truth["pixel"][0], LOW), diagonal, LOW)[0]
     *_, info = env.step(make_action(0, truth["pixel"][0], yaw))
     assert info["grasp_success"]
 

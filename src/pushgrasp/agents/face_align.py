@@ -10,7 +10,7 @@ the grasp agent closed more than 27° off the nearest face normal: 52 of 55 on d
 24 of 25 on piles, while grasps within 19° of a face failed 1 time in 321.
 
 So the top surface of the block at the grasp pixel is found in the heightmap (the connected
-pixels within SAME_SURFACE of the pixel's height), and its minimum-area bounding rectangle, over
+pixels within TOP_TOLERANCE of the pixel's height), and its minimum-area bounding rectangle, over
 ANGLE_STEP steps, gives the block's side-face directions. θ is turned to the nearer of the two
 whose width fits the opening, when the surface is a rectangle (it fills at least
 MIN_RECTANGULARITY of the bounding rectangle: not a merge of touching blocks, not a curved
@@ -26,7 +26,7 @@ from pushgrasp.config import OCCUPIED_HEIGHT, SimConfig
 from pushgrasp.geometry import pixel_to_world, wrap_half_turn
 from pushgrasp.sim.families import FIT_MARGIN
 
-SAME_SURFACE = 0.006
+TOP_TOLERANCE = 0.006
 """Pixels within this height (m) of the grasp pixel's belong to the same block top."""
 WINDOW_PX = 12
 """Half-size (pixels) of the window searched for the surface: 6 cm each way."""
@@ -43,7 +43,7 @@ _ANGLES = np.arange(0.0, np.pi / 2, ANGLE_STEP)
 
 
 def top_surface(heightmap: np.ndarray, pixel, window_px: int = WINDOW_PX,
-                tolerance: float = SAME_SURFACE) -> np.ndarray:
+                tolerance: float = TOP_TOLERANCE) -> np.ndarray:
     """(N, 2) (row, col) of the connected pixels within tolerance of the pixel's height."""
     hm = np.asarray(heightmap)
     r, c = int(pixel[0]), int(pixel[1])
@@ -79,16 +79,18 @@ def face_directions(heightmap: np.ndarray, pixel, cfg: SimConfig):
     return (a, float(ext_a[k])), (a + np.pi / 2, float(ext_b[k]))
 
 
-def aligned_yaws(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> list[float]:
-    """Yaws a grasp at pixel may close at, best first: theta itself where it lies within
-    ALIGNED of a face direction that fits the opening (or where no direction is known, or none
-    fits: the estimate cannot judge it), then the fitting face directions nearest theta
-    first."""
-    dirs = face_directions(heightmap, pixel, cfg)
-    if dirs is None:
-        return [theta]
+def _fitting(dirs, cfg: SimConfig) -> list[float]:
+    """The yaws of dirs (face_directions) whose width fits the opening with FIT_MARGIN a side."""
     limit = cfg.gripper.max_opening - 2 * FIT_MARGIN
-    fitting = [y for y, w in dirs if w <= limit]
+    return [y for y, w in dirs if w <= limit]
+
+
+def aligned_yaws(dirs, theta: float, cfg: SimConfig) -> list[float]:
+    """Yaws a grasp may close at, best first, given the face directions dirs of its block
+    (face_directions, or None): theta itself where it lies within ALIGNED of a direction that
+    fits the opening (or where no direction is known, or none fits: the estimate cannot judge
+    it), then the fitting directions nearest theta first."""
+    fitting = _fitting(dirs, cfg) if dirs is not None else []
     if not fitting:
         return [theta]
     off = [abs(float(wrap_half_turn(y - theta))) for y in fitting]
@@ -96,11 +98,8 @@ def aligned_yaws(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> 
     return [theta, *order] if min(off) <= ALIGNED else order
 
 
-def is_face_aligned(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool:
-    """Whether the heightmap shows the block at pixel as a rectangle with a face direction that
-    fits the opening within ALIGNED of theta (an antipodal grasp by the heightmap alone)."""
-    dirs = face_directions(heightmap, pixel, cfg)
-    if dirs is None:
-        return False
-    limit = cfg.gripper.max_opening - 2 * FIT_MARGIN
-    return any(w <= limit and abs(float(wrap_half_turn(y - theta))) <= ALIGNED for y, w in dirs)
+def is_face_aligned(dirs, theta: float, cfg: SimConfig) -> bool:
+    """Whether the face directions dirs (face_directions, or None) hold one that fits the
+    opening within ALIGNED of theta: an antipodal grasp by the heightmap alone."""
+    return dirs is not None and any(abs(float(wrap_half_turn(y - theta))) <= ALIGNED
+                                    for y in _fitting(dirs, cfg))

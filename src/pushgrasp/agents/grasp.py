@@ -31,7 +31,7 @@ import numpy as np
 from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
-from pushgrasp.agents.face_align import aligned_yaws, is_face_aligned
+from pushgrasp.agents.face_align import aligned_yaws, face_directions, is_face_aligned
 from pushgrasp.agents.memory import FailureMemory, avoid_all
 from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import decode_grasp_angle, encode_grasp_angle, wrap_half_turn, zero_pad
@@ -242,8 +242,17 @@ class DualBranchGraspPolicy:
                     not clear or clearance.is_clear(hm, moved, theta, self.cfg)):
                 pixel = moved
         if self.align:
-            aligned = bool(clear) and is_face_aligned(hm, pixel, theta, self.cfg)
+            aligned = bool(clear) and is_face_aligned(self._faces(hm, pixel), theta, self.cfg)
         return pixel, theta, code, clear, aligned
+
+    def _faces(self, hm, pixel):
+        """face_directions at pixel of the heightmap decided on, once per pixel (the
+        alignment search, the aligned flag and the best response ask again)."""
+        faces = self._memo.setdefault("faces", {})
+        key = (int(pixel[0]), int(pixel[1]))
+        if key not in faces:
+            faces[key] = face_directions(hm, pixel, self.cfg)
+        return faces[key]
 
     def _code_at(self, pixel, patch_norm) -> np.ndarray:
         """The angle actor's code at pixel of the heightmap decided on (once per pixel: the
@@ -282,12 +291,13 @@ class DualBranchGraspPolicy:
             return not clear or clearance.is_clear(hm, p, yaw, self.cfg)
 
         def at(p, th):
-            return next((y for y in aligned_yaws(hm, p, th, self.cfg) if fits(p, y)), None)
+            yaws = aligned_yaws(self._faces(hm, p), th, self.cfg)
+            return next((y for y in yaws if fits(p, y)), None)
 
         yaw = at(pixel, theta)
         if yaw is not None or not clear:
             if yaw is None:
-                yaw = aligned_yaws(hm, pixel, theta, self.cfg)[0]
+                yaw = aligned_yaws(self._faces(hm, pixel), theta, self.cfg)[0]
             return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), clear
         flat = np.flatnonzero(mask.ravel())
         ranked = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:SEARCH_FIRST]
