@@ -101,3 +101,28 @@ def test_the_gate_trusts_a_clear_face_aligned_grasp_whatever_q_and_nothing_else(
     assert not passes_gate(dataclasses.replace(low, aligned=False), 0.7, trust_aligned=True)
     assert not passes_gate(dataclasses.replace(d, clear=False), 0.7, trust_aligned=True)
     assert make_policy("grasp", align=False).decide(hm).aligned is None
+
+
+def test_after_a_failed_grasp_the_agent_closes_across_the_blocks_other_faces():
+    _, hm, truth = _heightmap([_box([0.022] * 3, 0.0, 0.0, 0.5)], LOW)
+    agent = make_policy("grasp", sim=LOW)
+    first = agent.decide(hm)
+    agent.remember_failure(first.pixel, first.theta)
+    again = agent.decide(hm)
+    turn = abs(float(np.mod(again.theta - first.theta + np.pi / 2, np.pi) - np.pi / 2))
+    assert np.degrees(turn) > 60  # the other pair of faces, not the failed yaw nudged
+    assert _off_faces_deg(truth["rot"][0], again.theta) <= 10
+    agent.remember_failure(again.pixel, again.theta)
+    assert agent.decide(hm).clear is False  # both pairs failed: nothing aligned left to try
+    agent.forget_failures()
+    assert agent.decide(hm).theta == first.theta
+
+
+def test_the_failure_memory_keeps_yaws_only_near_their_failure():
+    from pushgrasp.agents.memory import FailureMemory
+
+    m = FailureMemory()
+    m.remember((10, 10), 0.3)
+    m.remember((30, 30))  # a push: no yaw
+    assert m.yaws_near((14, 12), 6) == [0.3] and m.yaws_near((20, 10), 6) == []
+    assert m.yaws_near((30, 30), 6) == [] and list(m) == [(10, 10), (30, 30)]

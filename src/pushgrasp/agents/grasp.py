@@ -16,6 +16,11 @@ yaw, with the angle actor's θ there if that is clear, else the clear yaw that b
 pixel and a yaw step of error. ``decide`` reports ``clear``: False when no pixel has a clear
 grasp, which the full system treats as a grasp that would fail (it pushes).
 
+With ``align`` (greedy decisions only) θ is turned onto the faces of the block at the pixel
+(`agents.face_align`); where no face-aligned yaw there is clear, the top ALIGN_SEARCH pixels are
+searched for one. A failed grasp's yaw is not tried again near it (RETRY_PX): the next grasp on
+that block closes across its other pair of faces, or, with none left, is marked not clear.
+
 Exploration (training only): ε-greedy over the occupied pixels and Gaussian noise of std
 ``angle_noise`` (rad) on θ (TD3's exploration noise). With ``explore_clearance`` the greedy
 (non-random) proposals pass through the clearance check before the noise, so that the angle
@@ -41,8 +46,19 @@ from pushgrasp.models.runtime import RUNTIMES, make_runtime
 SEARCH_FIRST = 32
 """The replacement search first checks only this many top-ranked pixels (a few ms); the
 whole clearance maps are computed only when none of them has a robust clear yaw."""
+ALIGN_SEARCH = 128
+"""Face alignment searches this many top-ranked pixels for a clear face-aligned grasp. With 32,
+a third of the grasp agent's failures on validation piles at μ = 0.5 (seeds 900 000+, 20
+episodes) closed more than 27° off the faces because none of them had one; 128 raised its grasp
+success from 95.2% to 97.5% there, and 512 gave the same."""
 SEARCH_CHUNK = 8
 """Of those, the first this many are checked alone first (most searches end there)."""
+RETRY_PX = 6
+"""Within this many pixels (3 cm, about one block) of a failed grasp, face alignment does not
+close at the failed yaw again: it tries the block's other pair of faces (a block leaning on
+another reads as a strip across its slope, the same failed yaw each time)."""
+RETRY_TURN = np.radians(30.0)
+"""A yaw this near a failed one counts as the same."""
 MIN_ROBUSTNESS = 0.5
 """A replacement grasp must stay clear for at least half of the grasps within a pixel and a yaw
 step of it (clearance.robustness), so that execution error does not defeat it."""
@@ -151,9 +167,10 @@ class DualBranchGraspPolicy:
         """The scene changed: failed pixels may be grasped again."""
         self.failed.forget()
 
-    def remember_failure(self, pixel) -> None:
-        """A grasp (or a push the full system made from it) at pixel failed."""
-        self.failed.remember(pixel)
+    def remember_failure(self, pixel, theta: float | None = None) -> None:
+        """A grasp at yaw theta (or a push the full system made from it: no theta) at pixel
+        failed."""
+        self.failed.remember(pixel, theta)
 
     def acted_on(self, decision: GraspDecision, keys=("pixel", "theta", "q")) -> None:
         """Record decision as the one taken (another policy, the full system, acted on it), so
@@ -284,7 +301,7 @@ class DualBranchGraspPolicy:
     def _aligned_grasp(self, hm, scores, mask, pixel, theta, code, clear, patches):
         """(pixel, θ, code, clear) turned onto the faces of the block at pixel
         (`agents.face_align`). Where the clearance check is on and no face-aligned yaw at pixel
-        is clear, the best-ranked of the SEARCH_FIRST top pixels that has one is taken; where
+        is clear, the best-ranked of the ALIGN_SEARCH top pixels that has one is taken; where
         none has, the proposal stays, with clear False (its grasp would slip: the full system
         pushes). A proposal already without a clear grasp (clear False) is only turned."""
         def fits(p, yaw):
@@ -292,7 +309,9 @@ class DualBranchGraspPolicy:
 
         def at(p, th):
             yaws = aligned_yaws(self._faces(hm, p), th, self.cfg)
-            return next((y for y in yaws if fits(p, y)), None)
+            failed = self.failed.yaws_near(p, RETRY_PX)
+            return next((y for y in yaws if fits(p, y) and not any(
+                abs(float(wrap_half_turn(y - f))) < RETRY_TURN for f in failed)), None)
 
         yaw = at(pixel, theta)
         if yaw is not None or not clear:
@@ -300,7 +319,7 @@ class DualBranchGraspPolicy:
                 yaw = aligned_yaws(self._faces(hm, pixel), theta, self.cfg)[0]
             return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), clear
         flat = np.flatnonzero(mask.ravel())
-        ranked = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:SEARCH_FIRST]
+        ranked = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:ALIGN_SEARCH]
         for r, c in zip(*np.divmod(ranked, hm.shape[1])):
             p = np.array([r, c], dtype=np.int64)
             th = float(decode_grasp_angle(self._code_at(p, patches(p)[1])))
@@ -340,7 +359,7 @@ class DualBranchGraspPolicy:
         if info.get("grasp_success"):
             self.forget_failures()
         else:
-            self.remember_failure(self.last_decision["pixel"])
+            self.remember_failure(self.last_decision["pixel"], self.last_decision.get("theta"))
 
     def act(self, obs: dict, info: dict, explore: bool = False) -> dict:
         if not isinstance(obs, dict) or "heightmap" not in obs:

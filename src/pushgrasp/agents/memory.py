@@ -8,16 +8,26 @@ import numpy as np
 
 
 class FailureMemory:
-    """Pixels (row, col) of failed actions since the memory was last forgotten."""
+    """Pixels (row, col) of failed actions since the memory was last forgotten, with the grasp
+    yaw of each where one was given."""
 
     def __init__(self):
         self.pixels: list[tuple[int, int]] = []
+        self.yaws: list[float | None] = []
 
-    def remember(self, pixel) -> None:
+    def remember(self, pixel, yaw: float | None = None) -> None:
         self.pixels.append(tuple(int(x) for x in pixel))
+        self.yaws.append(None if yaw is None else float(yaw))
 
     def forget(self) -> None:
         self.pixels = []
+        self.yaws = []
+
+    def yaws_near(self, pixel, radius: int) -> list[float]:
+        """Yaws of the failures within radius pixels (Chebyshev) of pixel."""
+        r, c = int(pixel[0]), int(pixel[1])
+        return [y for (pr, pc), y in zip(self.pixels, self.yaws)
+                if y is not None and max(abs(pr - r), abs(pc - c)) <= radius]
 
     def __iter__(self):
         return iter(self.pixels)
