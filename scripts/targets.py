@@ -31,7 +31,17 @@ def pct(x) -> str:
 
 
 def diff(suite: str, metric: str = "action_efficiency", ref: str = "grasp") -> str:
-    d = paired_difference(row(suite, "full-0.7"), row(suite, ref), metric)
+    return _interval(paired_difference(row(suite, "full-0.7"), row(suite, ref), metric))
+
+
+def cell_diff(suite: str, setting: str, ref: str) -> str:
+    """The full system's paired AE difference from ref in one physics cell."""
+    f, r = cell("full", suite, setting), cell(ref, suite, setting)
+    return "–" if f is None or r is None else _interval(
+        paired_difference(f, r, "action_efficiency"))
+
+
+def _interval(d) -> str:
     return "–" if d is None else f"{100 * d[0]:+.1f} [{100 * d[1]:+.1f}, {100 * d[2]:+.1f}]"
 
 
@@ -54,6 +64,10 @@ def main() -> None:
         f = cell("full", suite, "mu0.5")
         if f:
             print(f"| {suite}, μ 0.5: the same | {summary(f)} |")
+            print(f"| {suite}, μ 0.5: full AE − grasp agent AE ≥ +15; full AE ≥ VPG and VPG "
+                  f"grasp-only | {cell_diff(suite, 'mu0.5', 'grasp')}; vs VPG "
+                  f"{cell_diff(suite, 'mu0.5', 'vpg')}, vs VPG grasp-only "
+                  f"{cell_diff(suite, 'mu0.5', 'vpg-grasp-only')} |")
         print(f"| {suite}: full AE − grasp agent AE ≥ +15, interval excluding 0 | "
               f"{diff(suite)} |")
         print(f"| {suite}: full AE ≥ VPG and VPG grasp-only | full "
@@ -62,6 +76,11 @@ def main() -> None:
               f"{diff(suite, ref='vpg-grasp-only')} |")
     for suite in ("pile", "dense"):
         print(f"| {suite}, default: full AE ≥ grasp agent AE − 1 | {diff(suite)} |")
+    for suite in ("pile", "dense", "packed", "tight"):
+        f = cell("full", suite, "mu1.5")
+        if f:
+            print(f"| {suite}, μ 1.5: full GS ≥ the μ 1.5 Table 1's − 1 | "
+                  f"{pct(f['grasp_success'])} |")
     lost = {s: row(s, "full-0.7")["mean_lost"] for s in
             ("pile", "dense", "packed", "tight", "challenging")}
     print("| lost ≤ 0.05 / episode, default | "
