@@ -126,3 +126,6 @@ def test_the_failure_memory_keeps_yaws_only_near_their_failure():
     m.remember((30, 30))  # a push: no yaw
     assert m.yaws_near((14, 12), 6) == [0.3] and m.yaws_near((20, 10), 6) == []
     assert m.yaws_near((30, 30), 6) == [] and list(m) == [(10, 10), (30, 30)]
+    turn = np.radians(30)
+    assert m.failed_near((12, 12), 0.3 + np.pi - 0.2, 6, turn)  # the same axis, half a turn on
+    assert not m.failed_near((12, 12), 0.3 + np.pi / 2, 6, turn)  # the other pair of faces

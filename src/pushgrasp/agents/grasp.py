@@ -309,18 +309,15 @@ class DualBranchGraspPolicy:
 
         def at(p, th):
             yaws = aligned_yaws(self._faces(hm, p), th, self.cfg)
-            failed = self.failed.yaws_near(p, RETRY_PX)
-            return next((y for y in yaws if fits(p, y) and not any(
-                abs(float(wrap_half_turn(y - f))) < RETRY_TURN for f in failed)), None)
+            return next((y for y in yaws if fits(p, y) and not self.failed.failed_near(
+                p, y, RETRY_PX, RETRY_TURN)), None)
 
         yaw = at(pixel, theta)
         if yaw is not None or not clear:
             if yaw is None:
                 yaw = aligned_yaws(self._faces(hm, pixel), theta, self.cfg)[0]
             return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), clear
-        flat = np.flatnonzero(mask.ravel())
-        ranked = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:ALIGN_SEARCH]
-        for r, c in zip(*np.divmod(ranked, hm.shape[1])):
+        for r, c in zip(*np.divmod(_ranked(scores, mask, ALIGN_SEARCH), hm.shape[1])):
             p = np.array([r, c], dtype=np.int64)
             th = float(decode_grasp_angle(self._code_at(p, patches(p)[1])))
             yaw = at(p, th)
@@ -331,8 +328,7 @@ class DualBranchGraspPolicy:
     def _best_clear(self, hm, scores, mask):
         """(pixel, its (NUM_ANGLES,) robustness) of the highest-scoring candidate with a robust
         clear yaw (ties to the first pixel in row-major order), or (None, None)."""
-        flat = np.flatnonzero(mask.ravel())
-        ranked = flat[np.argsort(-scores.ravel()[flat], kind="stable")][:SEARCH_FIRST]
+        ranked = _ranked(scores, mask, SEARCH_FIRST)
         for chunk in (ranked[:SEARCH_CHUNK], ranked[SEARCH_CHUNK:]):
             # the first robust pixel of the ranking is the same whether it is found in the
             # first chunk or after both: robustness_at is per pixel
@@ -369,6 +365,13 @@ class DualBranchGraspPolicy:
         self.last_decision = d.summary()
         self.last_full_decision = d
         return make_action(0, d.pixel, d.theta)
+
+
+def _ranked(scores: np.ndarray, mask: np.ndarray, n: int) -> np.ndarray:
+    """Flat indices of the n highest-scoring pixels of mask, best first (ties in row-major
+    order)."""
+    flat = np.flatnonzero(mask.ravel())
+    return flat[np.argsort(-scores.ravel()[flat], kind="stable")][:n]
 
 
 def build(weights, name: str = "grasp", runtime: str = "onnx", **kw) -> DualBranchGraspPolicy:

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pushgrasp.geometry import wrap_half_turn
+
 
 class FailureMemory:
     """Pixels (row, col) of failed actions since the memory was last forgotten, with the grasp
@@ -28,6 +30,12 @@ class FailureMemory:
         r, c = int(pixel[0]), int(pixel[1])
         return [y for (pr, pc), y in zip(self.pixels, self.yaws)
                 if y is not None and max(abs(pr - r), abs(pc - c)) <= radius]
+
+    def failed_near(self, pixel, yaw: float, radius: int, turn: float) -> bool:
+        """Whether a grasp within radius pixels of pixel failed at a yaw less than turn (rad)
+        from yaw, the closing axis taken modulo a half turn."""
+        return any(abs(float(wrap_half_turn(yaw - f))) < turn
+                   for f in self.yaws_near(pixel, radius))
 
     def __iter__(self):
         return iter(self.pixels)
