@@ -18,8 +18,12 @@ grasp, which the full system treats as a grasp that would fail (it pushes).
 
 With ``align`` (greedy decisions only) θ is turned onto the faces of the block at the pixel
 (`agents.face_align`); where no face-aligned yaw there is clear, the top ALIGN_SEARCH pixels are
-searched for one. A failed grasp's yaw is not tried again near it (RETRY_PX): the next grasp on
-that block closes across its other pair of faces, or, with none left, is marked not clear.
+searched for one. A failed grasp's yaw is not tried again near it (RETRY_PX) or anywhere on
+the same top surface: the next grasp on that block closes across its other pair of faces, or,
+with none left, is marked not clear. With ``jaw_check`` an aligned grasp with a neighbour
+standing across the jaw (`agents.jaw`) does not count as clear either: the search goes on, and
+where no pixel has a clear aligned grasp without one, the first such grasp is kept, marked not
+clear (the grasp agent alone makes it; the full system pushes).
 
 Exploration (training only): ε-greedy over the occupied pixels and Gaussian noise of std
 ``angle_noise`` (rad) on θ (TD3's exploration noise). With ``explore_clearance`` the greedy
@@ -36,7 +40,8 @@ import numpy as np
 from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
-from pushgrasp.agents.face_align import aligned_yaws, face_directions, is_face_aligned
+from pushgrasp.agents.face_align import aligned_yaws, face_directions, is_face_aligned, top_surface
+from pushgrasp.agents.jaw import neighbour_in_jaw
 from pushgrasp.agents.memory import FailureMemory, avoid_all
 from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import decode_grasp_angle, encode_grasp_angle, wrap_half_turn, zero_pad
@@ -54,9 +59,14 @@ success from 95.2% to 97.5% there, and 512 gave the same."""
 SEARCH_CHUNK = 8
 """Of those, the first this many are checked alone first (most searches end there)."""
 RETRY_PX = 6
-"""Within this many pixels (3 cm, about one block) of a failed grasp, face alignment does not
-close at the failed yaw again: it tries the block's other pair of faces (a block leaning on
-another reads as a strip across its slope, the same failed yaw each time)."""
+"""Within this many pixels (3 cm, about one block) of a failed grasp, or on the top surface
+through it (`face_align.top_surface`), face alignment does not close at the failed yaw again:
+it tries the block's other pair of faces (a block leaning on another reads as a strip across
+its slope, the same failed yaw each time). The surface covers long blocks: on validation packed
+scenes at μ = 1.5 the grasp agent failed on one 11.6 cm block ten times, at pixels 9–10 apart."""
+MEMORY_WINDOW_PX = 24
+"""Half-size (pixels, 12 cm) of the window in which a failure's top surface is found: the
+longest blocks of the families (12 cm) fit it from either end."""
 RETRY_TURN = np.radians(30.0)
 """A yaw this near a failed one counts as the same."""
 MIN_ROBUSTNESS = 0.5
@@ -110,7 +120,8 @@ class DualBranchGraspPolicy:
     def __init__(self, nets: GraspNets | None = None, weights=None, epsilon: float = 0.0,
                  angle_noise: float = 0.0, avoid_failed: bool = True, avoid_radius: int = 2,
                  mask_table: bool = True, centre: bool = True, clearance: bool = True,
-                 align: bool = True, explore_clearance: bool = False, sim: SimConfig | None = None,
+                 align: bool = True, jaw_check: bool = True, explore_clearance: bool = False,
+                 sim: SimConfig | None = None,
                  name: str | None = None, runtime: str = "torch"):
         from pushgrasp.weights import load_weights
 
@@ -128,6 +139,7 @@ class DualBranchGraspPolicy:
         self.centre = centre
         self.clearance = clearance
         self.align = align
+        self.jaw_check = jaw_check
         self.explore_clearance = explore_clearance
         if name:
             self.name = name
@@ -262,6 +274,16 @@ class DualBranchGraspPolicy:
             aligned = bool(clear) and is_face_aligned(self._faces(hm, pixel), theta, self.cfg)
         return pixel, theta, code, clear, aligned
 
+    def _on_surface(self, hm, surface_pixel, pixel) -> bool:
+        """Whether pixel lies on the top surface (face_align.top_surface, within
+        MEMORY_WINDOW_PX) through surface_pixel in the heightmap decided on, each surface found
+        once per heightmap."""
+        tops = self._memo.setdefault("tops", {})
+        key = (int(surface_pixel[0]), int(surface_pixel[1]))
+        if key not in tops:
+            tops[key] = {tuple(q) for q in top_surface(hm, key, MEMORY_WINDOW_PX).tolist()}
+        return (int(pixel[0]), int(pixel[1])) in tops[key]
+
     def _faces(self, hm, pixel):
         """face_directions at pixel of the heightmap decided on, once per pixel (the
         alignment search, the aligned flag and the best response ask again)."""
@@ -307,22 +329,36 @@ class DualBranchGraspPolicy:
         def fits(p, yaw):
             return not clear or clearance.is_clear(hm, p, yaw, self.cfg)
 
-        def at(p, th):
-            yaws = aligned_yaws(self._faces(hm, p), th, self.cfg)
-            return next((y for y in yaws if fits(p, y) and not self.failed.failed_near(
-                p, y, RETRY_PX, RETRY_TURN)), None)
+        def same_block(failed, p):
+            return self._on_surface(hm, failed, p)
 
-        yaw = at(pixel, theta)
-        if yaw is not None or not clear:
+        def at(p, th):
+            """(the first aligned yaw at p that fits and was not failed there, whether the jaw
+            holds nothing else there), or (None, False)."""
+            yaws = aligned_yaws(self._faces(hm, p), th, self.cfg)
+            ok = [y for y in yaws if fits(p, y) and not self.failed.failed_near(
+                p, y, RETRY_PX, RETRY_TURN, same_block)]
+            alone = [y for y in ok if not (clear and self.jaw_check)
+                     or not neighbour_in_jaw(hm, p, y, self.cfg)]
+            return (alone[0], True) if alone else ((ok[0], False) if ok else (None, False))
+
+        yaw, alone = at(pixel, theta)
+        if alone or not clear:
             if yaw is None:
                 yaw = aligned_yaws(self._faces(hm, pixel), theta, self.cfg)[0]
             return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), clear
+        crowded = (pixel, yaw) if yaw is not None else None
         for r, c in zip(*np.divmod(_ranked(scores, mask, ALIGN_SEARCH), hm.shape[1])):
             p = np.array([r, c], dtype=np.int64)
             th = float(decode_grasp_angle(self._code_at(p, patches(p)[1])))
-            yaw = at(p, th)
-            if yaw is not None:
-                return p, yaw, encode_grasp_angle(yaw), True
+            y, alone = at(p, th)
+            if alone:
+                return p, y, encode_grasp_angle(y), True
+            if crowded is None and y is not None:
+                crowded = (p, y)
+        if crowded is not None:  # fingers clear, but another object in the jaw: it would slip
+            p, y = crowded
+            return p, y, code if (p is pixel and y == theta) else encode_grasp_angle(y), False
         return pixel, theta, code, False
 
     def _best_clear(self, hm, scores, mask):

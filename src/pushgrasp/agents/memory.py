@@ -25,17 +25,19 @@ class FailureMemory:
         self.pixels = []
         self.yaws = []
 
-    def yaws_near(self, pixel, radius: int) -> list[float]:
-        """Yaws of the failures within radius pixels (Chebyshev) of pixel."""
+    def yaws_near(self, pixel, radius: int, same_block=None) -> list[float]:
+        """Yaws of the failures within radius pixels (Chebyshev) of pixel, or, with
+        same_block(failed_pixel, pixel) → bool, on the same block as pixel."""
         r, c = int(pixel[0]), int(pixel[1])
         return [y for (pr, pc), y in zip(self.pixels, self.yaws)
-                if y is not None and max(abs(pr - r), abs(pc - c)) <= radius]
+                if y is not None and (max(abs(pr - r), abs(pc - c)) <= radius or (
+                    same_block is not None and same_block((pr, pc), (r, c))))]
 
-    def failed_near(self, pixel, yaw: float, radius: int, turn: float) -> bool:
-        """Whether a grasp within radius pixels of pixel failed at a yaw less than turn (rad)
-        from yaw, the closing axis taken modulo a half turn."""
+    def failed_near(self, pixel, yaw: float, radius: int, turn: float, same_block=None) -> bool:
+        """Whether a grasp within radius pixels of pixel (or on its block: yaws_near) failed at
+        a yaw less than turn (rad) from yaw, the closing axis taken modulo a half turn."""
         return any(abs(float(wrap_half_turn(yaw - f))) < turn
-                   for f in self.yaws_near(pixel, radius))
+                   for f in self.yaws_near(pixel, radius, same_block))
 
     def __iter__(self):
         return iter(self.pixels)

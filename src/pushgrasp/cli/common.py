@@ -58,6 +58,8 @@ def _policy_kwargs(args) -> dict:
         kwargs["clearance"] = args.clearance
     if getattr(args, "align", None) is not None:
         kwargs["align"] = args.align
+    if getattr(args, "jaw_check", None) is not None:
+        kwargs["jaw_check"] = args.jaw_check
     if getattr(args, "trust_aligned", None) is not None:
         kwargs["trust_aligned"] = args.trust_aligned
     return kwargs
@@ -223,6 +225,9 @@ def policy_options(p, default_text: str) -> None:
     p.add_argument("--align", action=argparse.BooleanOptionalAction, default=None,
                    help="grasp agents: turn each grasp onto its block's faces "
                         "(agents/face_align.py; default: on, off for grasp-paper)")
+    p.add_argument("--jaw-check", action=argparse.BooleanOptionalAction, default=None,
+                   help="grasp agents, with --align: only face-aligned grasps with nothing else "
+                        "between the fingers count as clear (agents/jaw.py; default: on)")
     p.add_argument("--trust-aligned", action=argparse.BooleanOptionalAction, default=None,
                    help="full systems: grasp a clear face-aligned proposal whatever Q "
                         "(default: on)")
