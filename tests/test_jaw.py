@@ -96,3 +96,20 @@ def test_a_failed_yaw_is_not_retried_anywhere_on_the_same_long_block():
     radius_only.failed.remember(far_end, ACROSS)
     radius_only._on_surface = lambda *a: False
     assert radius_only.decide(hm).clear  # a memory by radius alone would close there again
+
+
+def test_the_jaw_flag_reaches_the_grasp_agent_and_is_refused_by_vpg():
+    import subprocess
+    import sys
+
+    from pushgrasp.cli.common import _policy_kwargs
+
+    class Args:
+        jaw_check = False
+
+    assert _policy_kwargs(Args())["jaw_check"] is False
+    result = subprocess.run([sys.executable, "-m", "pushgrasp.cli", "evaluate", "--policy", "vpg",
+                             "--no-jaw-check", "--episodes", "1", "--workers", "1"],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "jaw_check" in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
