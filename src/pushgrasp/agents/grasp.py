@@ -325,7 +325,9 @@ class DualBranchGraspPolicy:
         (`agents.face_align`). Where the clearance check is on and no face-aligned yaw at pixel
         is clear, the best-ranked of the ALIGN_SEARCH top pixels that has one is taken; where
         none has, the proposal stays, with clear False (its grasp would slip: the full system
-        pushes). A proposal already without a clear grasp (clear False) is only turned."""
+        pushes). With jaw_check, a yaw with a neighbour across the jaw (`agents.jaw`) does not
+        end the search; if nothing better is found, the first such grasp is returned with clear
+        False. A proposal already without a clear grasp (clear False) is only turned."""
         def fits(p, yaw):
             return not clear or clearance.is_clear(hm, p, yaw, self.cfg)
 
@@ -333,14 +335,16 @@ class DualBranchGraspPolicy:
             return self._on_surface(hm, failed, p)
 
         def at(p, th):
-            """(the first aligned yaw at p that fits and was not failed there, whether the jaw
-            holds nothing else there), or (None, False)."""
+            """(the first aligned yaw at p that fits and was not failed there, True) if the jaw
+            has no neighbour across it at that yaw; else (the first such yaw, False), or (None,
+            False)."""
             yaws = aligned_yaws(self._faces(hm, p), th, self.cfg)
             ok = [y for y in yaws if fits(p, y) and not self.failed.failed_near(
                 p, y, RETRY_PX, RETRY_TURN, same_block)]
-            alone = [y for y in ok if not (clear and self.jaw_check)
-                     or not neighbour_in_jaw(hm, p, y, self.cfg)]
-            return (alone[0], True) if alone else ((ok[0], False) if ok else (None, False))
+            if not (clear and self.jaw_check):
+                return (ok[0], True) if ok else (None, False)
+            alone = next((y for y in ok if not neighbour_in_jaw(hm, p, y, self.cfg)), None)
+            return (alone, True) if alone is not None else ((ok[0], False) if ok else (None, False))
 
         yaw, alone = at(pixel, theta)
         if alone or not clear:

@@ -27,7 +27,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from pushgrasp.agents.clearance import MARGIN_PX, TIP_CLEARANCE, obstacles
+from pushgrasp.agents.clearance import MARGIN_PX, TIP_CLEARANCE, obstacles, tip_heights
 from pushgrasp.config import SimConfig
 from pushgrasp.geometry import direction_in_pixels
 
@@ -59,10 +59,11 @@ def jaw_heights(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> n
     a, b = direction_in_pixels(theta), direction_in_pixels(theta + np.pi / 2)
     rows = np.rint(pixel[0] + along * a[0] + across * b[0]).astype(np.int64)
     cols = np.rint(pixel[1] + along * a[1] + across * b[1]).astype(np.int64)
-    hm = obstacles(heightmap)
+    hm = np.asarray(heightmap, dtype=np.float32)
     n = hm.shape[0]
     on = (rows >= 0) & (rows < n) & (cols >= 0) & (cols < n)
-    return np.where(on, hm[np.clip(rows, 0, n - 1), np.clip(cols, 0, n - 1)], np.float32(0))
+    return np.where(on, obstacles(hm[np.clip(rows, 0, n - 1), np.clip(cols, 0, n - 1)]),
+                    np.float32(0))
 
 
 def own_surface(h: np.ndarray, above: np.ndarray) -> np.ndarray:
@@ -88,10 +89,8 @@ def own_surface(h: np.ndarray, above: np.ndarray) -> np.ndarray:
 def neighbour_in_jaw(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool:
     """Whether another object stands above the fingertips across the whole jaw width somewhere
     between the open fingers of the grasp (pixel, θ)."""
-    g = cfg.gripper
     h = jaw_heights(heightmap, pixel, theta, cfg)
-    tip = max(float(np.asarray(heightmap)[int(pixel[0]), int(pixel[1])]) - g.grasp_depth,
-              g.min_tip_height)
+    tip = float(tip_heights(np.asarray(heightmap)[int(pixel[0]), int(pixel[1])], cfg))
     above = h > tip + TIP_CLEARANCE
     other = above & ~own_surface(h, above)
     return bool(other.all(axis=1).any())

@@ -226,8 +226,8 @@ def policy_options(p, default_text: str) -> None:
                    help="grasp agents: turn each grasp onto its block's faces "
                         "(agents/face_align.py; default: on, off for grasp-paper)")
     p.add_argument("--jaw-check", action=argparse.BooleanOptionalAction, default=None,
-                   help="grasp agents, with --align: only face-aligned grasps with nothing else "
-                        "between the fingers count as clear (agents/jaw.py; default: on)")
+                   help="grasp agents, with --align: a face-aligned grasp with a neighbour "
+                        "standing across the jaw is not clear (agents/jaw.py; default: on)")
     p.add_argument("--trust-aligned", action=argparse.BooleanOptionalAction, default=None,
                    help="full systems: grasp a clear face-aligned proposal whatever Q "
                         "(default: on)")
