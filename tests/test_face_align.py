@@ -4,7 +4,7 @@ import numpy as np
 
 from pushgrasp.agents import make_action, make_policy
 from pushgrasp.agents.antipodal import face_angles
-from pushgrasp.agents.face_align import aligned_yaws, face_directions
+from pushgrasp.agents.face_align import aligned_yaws, face_directions, near_limit, near_limit_faces
 from pushgrasp.config import SimConfig, replace
 from pushgrasp.env import ClutterEnv
 
@@ -129,3 +129,51 @@ def test_the_failure_memory_keeps_yaws_only_near_their_failure():
     turn = np.radians(30)
     assert m.failed_near((12, 12), 0.3 + np.pi - 0.2, 6, turn)  # the same axis, half a turn on
     assert not m.failed_near((12, 12), 0.3 + np.pi / 2, 6, turn)  # the other pair of faces
+
+
+NEAR = 0.0295
+"""Half side (m) of a 5.9 cm square slab: 3 mm a side in the 6.5 cm opening, less than a pixel."""
+
+
+def _slab(yaw, x=0.0013, y=0.0013):
+    return [[NEAR, NEAR, 0.011], [x, y, 0.011, np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]]
+
+
+def test_only_a_width_within_a_pixel_of_the_margin_is_near_the_limit():
+    cfg = CFG
+    assert near_limit(((0.0, 0.059), (np.pi / 2, 0.059)), cfg)
+    assert near_limit(((0.0, 0.064), (np.pi / 2, 0.08)), cfg)  # measured over the margin
+    assert not near_limit(((0.0, 0.045), (np.pi / 2, 0.059)), cfg)  # its narrow side is easy
+    assert not near_limit(((0.0, 0.07), (np.pi / 2, 0.07)), cfg)  # wider than the opening
+    assert not near_limit(None, cfg)
+    # touching 4 cm cubes of one height read as one surface: a window onto it is no block
+    step = 0.041
+    grid = [_box([0.02] * 3, x, y, 0.0) for x in (-step, 0, step) for y in (-step, 0, step)]
+    _, hm, _ = _heightmap(grid)
+    assert all(near_limit_faces(hm, p, cfg) is None for p in np.argwhere(hm > 0.01)[::7])
+
+
+def test_a_slab_nearly_as_wide_as_the_opening_is_closed_across_its_faces_at_its_middle():
+    from pushgrasp.geometry import pixel_to_world
+
+    for yaw in (0.3, 0.8, 1.2):
+        env, hm, truth = _heightmap([_slab(yaw)], LOW)
+        agent = make_policy("grasp", sim=LOW)
+        d = agent.decide(hm)
+        assert near_limit_faces(hm, d.pixel, LOW) is not None
+        assert d.clear and _off_faces_deg(truth["rot"][0], d.theta) <= 4, yaw
+        closing = np.array([np.cos(d.theta), np.sin(d.theta)])
+        off_centre = (pixel_to_world(d.pixel, LOW) - [0.0013, 0.0013]) @ closing
+        assert abs(off_centre) < 0.0025, yaw  # within the 3 mm the fingers have
+        *_, info = env.step(make_action(0, d.pixel, d.theta))
+        assert info["grasp_success"], yaw
+
+
+def test_a_near_limit_yaw_that_failed_on_the_block_is_not_clear_again():
+    _, hm, truth = _heightmap([_slab(0.8)], LOW)
+    agent = make_policy("grasp", sim=LOW)
+    first = agent.decide(hm)
+    for turn in (0.0, np.pi / 2):
+        agent.remember_failure(first.pixel, first.theta + turn)
+    d = agent.decide(hm)
+    assert d.clear is False  # the full system pushes: a push moves it to a new offset

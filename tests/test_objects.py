@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial import Delaunay
 
 from pushgrasp import scenes
-from pushgrasp.config import GripperConfig, SimConfig
+from pushgrasp.config import GripperConfig, SimConfig, replace
 from pushgrasp.env import ClutterEnv
 from pushgrasp.geometry import pixel_centres, world_to_pixel_index
 from pushgrasp.sim import rgbd_camera as rc
@@ -48,9 +48,9 @@ def _every_type():
     return specs, np.array(poses)
 
 
-def _placed(specs, poses) -> Scene:
+def _placed(specs, poses, sim: SimConfig | None = None) -> Scene:
     """A scene with the objects held at their poses (no settling)."""
-    scene = Scene(SimConfig(num_objects=len(specs)))
+    scene = Scene(replace(sim or SimConfig(), num_objects=len(specs)))
     scene.reset(np.random.default_rng(0), objects=specs, poses=poses)
     scene._place(np.arange(len(specs)), poses)
     return scene
@@ -152,7 +152,7 @@ def test_a_cylinder_rolls_on_its_side_and_stands_on_its_face():
     lying, standing = (ObjectSpec((Part("cylinder", (0.02, 0.03)),)) for _ in range(2))
     side = _quat([1, 0, 0], np.pi / 2)  # axis along world y
     poses = np.array([[-0.1, 0.0, 0.02, *side], [0.1, 0.1, 0.03, 1, 0, 0, 0]])
-    scene = _placed([lying, standing], poses)
+    scene = _placed([lying, standing], poses, SimConfig(rolling_friction=0.0))
     scene.settle(0.3)
     start = scene.block_positions()
     v = scene._block_vadr
@@ -169,6 +169,24 @@ def test_a_cylinder_rolls_on_its_side_and_stands_on_its_face():
     assert abs(abs(spin[2]) * 0.02 - speed) < 0.1 * speed and speed > 0.15
     assert moved[1, 0] < 0.05  # the standing one slides to a stop
     assert scene.block_rotations()[1][2, 2] > 0.999  # still on its flat face
+
+
+@pytest.mark.parametrize("resistance", [0.0005, 0.001])
+def test_a_rolling_cylinder_stops_where_its_rolling_resistance_says(resistance):
+    r, v = 0.02, 0.2
+    side = _quat([1, 0, 0], np.pi / 2)  # axis along world y: body z is world −y
+    scene = _placed([ObjectSpec((Part("cylinder", (r, 0.03)),))],
+                    np.array([[-0.2, 0.0, r, *side]]), SimConfig(rolling_friction=resistance))
+    scene.settle(0.3)
+    start = scene.block_positions()[0]
+    a = scene._block_vadr[0]
+    scene.data.qvel[a: a + 6] = [v, 0, 0, 0, 0, -v / r]  # rolling along +x without slipping
+    scene.step(1500)  # 3 s
+    moved = scene.block_positions()[0] - start
+    assert abs(scene.data.qvel[a]) < 1e-3  # at rest
+    # a solid cylinder: the torque b·m·g slows m v and I ω together, a = b g / (1.5 r)
+    expected = v ** 2 * 1.5 * r / (2 * resistance * 9.81)
+    assert moved[0] == pytest.approx(expected, rel=0.15)
 
 
 def _write_scene(tmp_path, objects, mesh_lines=None):

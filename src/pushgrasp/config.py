@@ -176,6 +176,13 @@ class SimConfig:
     on wood is about 0.25–0.5 and ABS plastic on itself about 0.5 (engineering handbook
     tables); the earlier 1.0 let piles and clusters hold each other up more than real blocks
     do."""
+    rolling_friction: float = 0.001
+    """Rolling resistance (m: the lever arm of the normal force) of every contact of an
+    object's round or mesh part (a cylinder, sphere, capsule, ellipsoid or hull; condim 6).
+    Engineering tables give about 1.5 mm for wood rolling on wood and 1.3 mm for wood on steel
+    (0.06 in and 0.05 in); 1 mm is below both. Without it (MuJoCo's condim 4) a cylinder
+    lying on the table rolls on at any speed it is given until it leaves the table, as no real
+    one does. Box parts keep condim 4: a face resting on the table cannot roll."""
     block_density: float = 500.0
     """kg/m³: pine or beech wood is about 400–700, ABS plastic about 1050 (solid)."""
     randomize_physics: bool = False
@@ -278,6 +285,7 @@ class SimConfig:
         _finite("sim.drop_damping", self.drop_damping, 0, None)
         _finite("sim.drop_interval", self.drop_interval, 0, 1.0)
         _finite("sim.block_friction", self.block_friction, 0, None, lo_open=True)
+        _finite("sim.rolling_friction", self.rolling_friction, 0, 0.01)
         _finite("sim.block_density", self.block_density, 0, None, lo_open=True)
         _finite("sim.settle_time", self.settle_time, 0, 60.0)
         _finite("sim.settle_speed", self.settle_speed, 0, None, lo_open=True)

@@ -15,6 +15,12 @@ ANGLE_STEP steps, gives the block's side-face directions. θ is turned to the ne
 whose width fits the opening, when the surface is a rectangle (it fills at least
 MIN_RECTANGULARITY of the bounding rectangle: not a merge of touching blocks, not a curved
 object) and the turn is needed (θ more than ALIGNED off a face direction).
+
+A block nearly as wide as the opening (VPG's cubes and square slabs reach 6 cm against its
+6.5 cm) leaves the fingers 2–5 mm a side (`near_limit_faces`): less than a 5 mm pixel, so no grasp
+point on the pixel grid passes the clearance check, and its measured width may even exceed the
+margin. Its face directions are used all the same, since the diagonal the actor may propose is
+8.5 cm, and the grasp is centred on the surface's centroid (`centred_on_surface`).
 """
 
 from __future__ import annotations
@@ -39,6 +45,13 @@ MIN_RECTANGULARITY = 0.7
 ALIGNED = np.radians(10.0)
 """θ within this of a face direction is left as the actor proposed it."""
 
+WHOLE_WINDOW_PX = 24
+"""Half-size (pixels) of the window a near-limit block's whole top surface must lie within
+(12 cm each way: the diagonal of the largest block that fits, from any of its pixels)."""
+CENTRED_ACROSS_PX = 2.0
+"""A grasp centred on a near-limit block (centred_on_surface) stays within this many pixels of
+the centroid across the closing axis (1 cm: the fingers are 2 cm wide)."""
+
 _ANGLES = np.arange(0.0, np.pi / 2, ANGLE_STEP)
 
 
@@ -59,11 +72,11 @@ def top_surface(heightmap: np.ndarray, pixel, window_px: int = WINDOW_PX,
     return np.stack([rows + r0, cols + c0], axis=1)
 
 
-def face_directions(heightmap: np.ndarray, pixel, cfg: SimConfig):
+def face_directions(heightmap: np.ndarray, pixel, cfg: SimConfig, window_px: int = WINDOW_PX):
     """((yaw_a, width_a), (yaw_b, width_b)) of the top surface's bounding rectangle at pixel,
     yaw_b = yaw_a + 90°, widths in metres along each; None where the surface is too small or
     not rectangular."""
-    pts = top_surface(heightmap, pixel)
+    pts = top_surface(heightmap, pixel, window_px)
     if len(pts) < MIN_PIXELS:
         return None
     xy = pixel_to_world(pts, cfg)
@@ -85,12 +98,15 @@ def _fitting(dirs, cfg: SimConfig) -> list[float]:
     return [y for y, w in dirs if w <= limit]
 
 
-def aligned_yaws(dirs, theta: float, cfg: SimConfig) -> list[float]:
+def aligned_yaws(dirs, theta: float, cfg: SimConfig, near: bool = False) -> list[float]:
     """Yaws a grasp may close at, best first, given the face directions dirs of its block
     (face_directions, or None): theta itself where it lies within ALIGNED of a direction that
     fits the opening (or where no direction is known, or none fits: the estimate cannot judge
-    it), then the fitting directions nearest theta first."""
+    it), then the fitting directions nearest theta first. With near (dirs are those of
+    near_limit_faces), the directions that fit without the margin count as fitting."""
     fitting = _fitting(dirs, cfg) if dirs is not None else []
+    if near and dirs is not None:
+        fitting = [y for y, w in dirs if w <= cfg.gripper.max_opening]
     if not fitting:
         return [theta]
     off = [abs(float(wrap_half_turn(y - theta))) for y in fitting]
@@ -103,3 +119,49 @@ def is_face_aligned(dirs, theta: float, cfg: SimConfig) -> bool:
     opening within ALIGNED of theta: an antipodal grasp by the heightmap alone."""
     return dirs is not None and any(abs(float(wrap_half_turn(y - theta))) <= ALIGNED
                                     for y in _fitting(dirs, cfg))
+
+
+def near_limit(dirs, cfg: SimConfig) -> bool:
+    """Whether the narrowest width of the face directions dirs (face_directions, or None)
+    fits the opening itself but leaves less than a pixel more than FIT_MARGIN a side: too
+    little for a grasp point on the pixel grid to be checked clear, or centred by whole
+    pixels."""
+    if dirs is None:
+        return False
+    narrowest = min(w for _, w in dirs)
+    g = cfg.gripper
+    return g.max_opening - 2 * FIT_MARGIN - cfg.pixel_size < narrowest <= g.max_opening
+
+
+def near_limit_faces(heightmap: np.ndarray, pixel, cfg: SimConfig):
+    """face_directions of the whole top surface at pixel (within WHOLE_WINDOW_PX, touching
+    neither that window's edge nor the heightmap's) where they are near_limit; else None. A
+    surface cut by the window or the map's edge (touching blocks of one height, a block partly
+    out of view) shows widths that are not its block's."""
+    pts = top_surface(heightmap, pixel, WHOLE_WINDOW_PX)
+    if len(pts) < MIN_PIXELS:
+        return None
+    r, c, n = int(pixel[0]), int(pixel[1]), np.asarray(heightmap).shape[0]
+    lo = np.array([max(r - WHOLE_WINDOW_PX, 0), max(c - WHOLE_WINDOW_PX, 0)])
+    hi = np.array([min(r + WHOLE_WINDOW_PX, n - 1), min(c + WHOLE_WINDOW_PX, n - 1)])
+    if np.any(pts == lo) or np.any(pts == hi) or np.any(pts == 0) or np.any(pts == n - 1):
+        return None
+    dirs = face_directions(heightmap, pixel, cfg, WHOLE_WINDOW_PX)
+    return dirs if near_limit(dirs, cfg) else None
+
+
+def centred_on_surface(heightmap: np.ndarray, pixel, yaw: float) -> np.ndarray:
+    """The pixel of the top surface at pixel (top_surface, WHOLE_WINDOW_PX) nearest its centroid
+    along the closing axis at yaw, within CENTRED_ACROSS_PX of it across: a centre good to a
+    fraction of a pixel along the axis, where a pixel's 5 mm is more than the fingers have."""
+    pts = top_surface(heightmap, pixel, WHOLE_WINDOW_PX)
+    if not len(pts):
+        return np.asarray(pixel, dtype=np.int64)
+    rel = pts - pts.mean(axis=0)
+    along_px = np.array([-np.sin(yaw), np.cos(yaw)])  # geometry.direction_in_pixels
+    along = np.abs(rel @ along_px)
+    across = np.abs(rel @ np.array([along_px[1], -along_px[0]]))
+    cost = np.where(across <= CENTRED_ACROSS_PX, along + 0.1 * across, np.inf)
+    if not np.isfinite(cost).any():
+        return np.asarray(pixel, dtype=np.int64)
+    return pts[int(np.argmin(cost))].astype(np.int64)

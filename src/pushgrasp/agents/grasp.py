@@ -23,7 +23,9 @@ the same top surface: the next grasp on that block closes across its other pair 
 with none left, is marked not clear. With ``jaw_check`` an aligned grasp with a neighbour
 standing across the jaw (`agents.jaw`) does not count as clear either: the search goes on, and
 where no pixel has a clear aligned grasp without one, the first such grasp is kept, marked not
-clear (the grasp agent alone makes it; the full system pushes).
+clear (the grasp agent alone makes it; the full system pushes). A block that fits the opening
+but not with the clearance margin (`face_align.near_limit_faces`) is closed across its faces,
+centred on its top surface, and counts as clear until that yaw fails on it.
 
 Exploration (training only): ε-greedy over the occupied pixels and Gaussian noise of std
 ``angle_noise`` (rad) on θ (TD3's exploration noise). With ``explore_clearance`` the greedy
@@ -40,7 +42,14 @@ import numpy as np
 from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
-from pushgrasp.agents.face_align import aligned_yaws, face_directions, is_face_aligned, top_surface
+from pushgrasp.agents.face_align import (
+    aligned_yaws,
+    centred_on_surface,
+    face_directions,
+    is_face_aligned,
+    near_limit_faces,
+    top_surface,
+)
 from pushgrasp.agents.jaw import neighbour_in_jaw
 from pushgrasp.agents.memory import FailureMemory, avoid_all
 from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
@@ -265,7 +274,9 @@ class DualBranchGraspPolicy:
         if self.align:
             pixel, theta, code, clear = self._aligned_grasp(hm, scores, mask, pixel, theta,
                                                             code, clear, patches)
-        if self.centre:
+        if self.align and self._near(hm, pixel) is not None:
+            pixel = centred_on_surface(hm, pixel, theta)
+        elif self.centre:
             moved = centre_grasp(hm, pixel, theta, self.cfg)
             if not np.array_equal(moved, pixel) and (
                     not clear or clearance.is_clear(hm, moved, theta, self.cfg)):
@@ -283,6 +294,22 @@ class DualBranchGraspPolicy:
         if key not in tops:
             tops[key] = {tuple(q) for q in top_surface(hm, key, MEMORY_WINDOW_PX).tolist()}
         return (int(pixel[0]), int(pixel[1])) in tops[key]
+
+    def _near(self, hm, pixel):
+        """face_align.near_limit_faces at pixel of the heightmap decided on, once per pixel."""
+        near = self._memo.setdefault("near", {})
+        key = (int(pixel[0]), int(pixel[1]))
+        if key not in near:
+            near[key] = near_limit_faces(hm, key, self.cfg)
+        return near[key]
+
+    def _yaws(self, hm, pixel, theta: float) -> list[float]:
+        """face_align.aligned_yaws at pixel: by the whole surface's faces for a block near the
+        limit, else by face_directions."""
+        near = self._near(hm, pixel)
+        if near is not None:
+            return aligned_yaws(near, theta, self.cfg, near=True)
+        return aligned_yaws(self._faces(hm, pixel), theta, self.cfg)
 
     def _faces(self, hm, pixel):
         """face_directions at pixel of the heightmap decided on, once per pixel (the
@@ -338,7 +365,7 @@ class DualBranchGraspPolicy:
             """(the first aligned yaw at p that fits and was not failed there, True) if the jaw
             has no neighbour across it at that yaw; else (the first such yaw, False), or (None,
             False)."""
-            yaws = aligned_yaws(self._faces(hm, p), th, self.cfg)
+            yaws = self._yaws(hm, p, th)
             ok = [y for y in yaws if fits(p, y) and not self.failed.failed_near(
                 p, y, RETRY_PX, RETRY_TURN, same_block)]
             if not (clear and self.jaw_check):
@@ -349,7 +376,7 @@ class DualBranchGraspPolicy:
         yaw, alone = at(pixel, theta)
         if alone or not clear:
             if yaw is None:
-                yaw = aligned_yaws(self._faces(hm, pixel), theta, self.cfg)[0]
+                yaw = self._yaws(hm, pixel, theta)[0]
             return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), clear
         crowded = (pixel, yaw) if yaw is not None else None
         for r, c in zip(*np.divmod(_ranked(scores, mask, ALIGN_SEARCH), hm.shape[1])):
@@ -363,6 +390,14 @@ class DualBranchGraspPolicy:
         if crowded is not None:  # fingers clear, but another object in the jaw: it would slip
             p, y = crowded
             return p, y, code if (p is pixel and y == theta) else encode_grasp_angle(y), False
+        if self._near(hm, pixel) is not None:
+            # it fits the opening but not its margin, which 5 mm pixels cannot check: a face
+            # yaw not failed on it counts as clear (centred in _refine)
+            yaws = self._yaws(hm, pixel, theta)
+            fresh = [y for y in yaws if not self.failed.failed_near(
+                pixel, y, RETRY_PX, RETRY_TURN, same_block)]
+            yaw = (fresh or yaws)[0]
+            return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), bool(fresh)
         return pixel, theta, code, False
 
     def _best_clear(self, hm, scores, mask):

@@ -187,7 +187,7 @@ def _object_overlaps(specs, poses) -> list[tuple[int, int, float]]:
     own collision of their hulls and primitives (mj_forward on the objects alone)."""
     import mujoco
 
-    from pushgrasp.sim.objects import body_xml
+    from pushgrasp.sim.objects import ROLLING_CLASS, body_xml
 
     assets, bodies = [], []
     for i, (spec, pose) in enumerate(zip(specs, poses)):
@@ -195,7 +195,8 @@ def _object_overlaps(specs, poses) -> list[tuple[int, int, float]]:
         assets.append(a)
         bodies.append(b)
     model = mujoco.MjModel.from_xml_string(
-        f'<mujoco><default><default class="object"><geom margin="0"/></default></default>'
+        f'<mujoco><default><default class="object"><geom margin="0"/>'
+        f'<default class="{ROLLING_CLASS}"/></default></default>'
         f'<asset>{"".join(assets)}</asset><worldbody>{"".join(bodies)}</worldbody></mujoco>')
     data = mujoco.MjData(model)
     for i, pose in enumerate(poses):

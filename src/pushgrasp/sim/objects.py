@@ -264,6 +264,11 @@ class ObjectSpec:
         return np.concatenate([p.points() for p in self.parts])
 
 
+ROLLING_CLASS = "rolling"
+"""MJCF default class of the parts that can roll (every type but box): condim 6, with
+SimConfig.rolling_friction (sim.scene writes it inside the objects' class)."""
+
+
 def part_xml(part: Part, name: str) -> tuple[str, str]:
     """(asset, geom) MJCF of one part: a mesh asset of the hull for a mesh part."""
     pos = " ".join(f"{x:.6g}" for x in part.pos)
@@ -280,14 +285,16 @@ def part_xml(part: Part, name: str) -> tuple[str, str]:
 
 def body_xml(spec: ObjectSpec, name: str, pos, geom_class: str) -> tuple[str, str]:
     """(assets, body) MJCF of one object: a body with a freejoint named `name`, one geom per part
-    (named name_j, class geom_class, the object's colour and density if it has its own)."""
+    (named name_j, class geom_class for a box and ROLLING_CLASS, nested in it, for any other
+    part; the object's colour and density if it has its own)."""
     rgba = f'rgba="{spec.rgb[0]:.3f} {spec.rgb[1]:.3f} {spec.rgb[2]:.3f} 1"'
     dens = "" if spec.density is None else f' density="{spec.density:g}"'
     assets, geoms = [], []
     for j, part in enumerate(spec.parts):
         asset, geom = part_xml(part, f"{name}_{j}")
         assets.append(asset)
-        geoms.append(f'{geom} class="{geom_class}" {rgba}{dens}/>')
+        cls = geom_class if part.type == "box" else ROLLING_CLASS
+        geoms.append(f'{geom} class="{cls}" {rgba}{dens}/>')
     p = " ".join(f"{x:g}" for x in pos)
     return ("".join(assets),
             f'<body name="{name}" pos="{p}"><freejoint name="{name}"/>{"".join(geoms)}</body>')

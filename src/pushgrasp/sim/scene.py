@@ -22,7 +22,7 @@ from pushgrasp.sim.families import (
     packed_layout,
     tight_layout,
 )
-from pushgrasp.sim.objects import ObjectSpec, body_xml
+from pushgrasp.sim.objects import ROLLING_CLASS, ObjectSpec, body_xml
 from pushgrasp.sim.physics import ContactPhysics, episode_physics
 from pushgrasp.sim.raycast import PartTable, Posed
 
@@ -98,7 +98,7 @@ def _mjcf(cfg: SimConfig, physics, body_class: str, body_type: str, asset: str,
   <default>
     <geom condim="4" solref="0.004 1" solimp="0.95 0.99 0.001"/>
     <default class="{body_class}"><geom{body_type} density="{ph.block_density}"
-      friction="{ph.block_friction} 0.005 0.0001"/></default>
+      friction="{ph.block_friction} 0.005 0.0001"/>{_rolling_class(cfg, ph, body_class)}</default>
     <default class="finger"><geom type="box" friction="{ph.finger_friction} 0.005 0.0001"
       priority="1" group="3" mass="0.05"/></default>
   </default>
@@ -110,6 +110,15 @@ def _mjcf(cfg: SimConfig, physics, body_class: str, body_type: str, asset: str,
   <contact><exclude body1="finger_l" body2="finger_r"/></contact>
 {_actuator_xml(g, ph)}</mujoco>
 """
+
+
+def _rolling_class(cfg: SimConfig, ph: ContactPhysics, body_class: str) -> str:
+    """The default class of objects' non-box parts (sim.objects.ROLLING_CLASS): condim 6, so
+    their contacts resist rolling by SimConfig.rolling_friction; none for the block scene."""
+    if body_class != "object":
+        return ""
+    return (f'<default class="{ROLLING_CLASS}"><geom condim="6" '
+            f'friction="{ph.block_friction} 0.005 {cfg.rolling_friction}"/></default>')
 
 
 def _gripper_xml(g) -> str:
