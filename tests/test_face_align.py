@@ -131,18 +131,20 @@ def test_the_failure_memory_keeps_yaws_only_near_their_failure():
     assert not m.failed_near((12, 12), 0.3 + np.pi / 2, 6, turn)  # the other pair of faces
 
 
-NEAR = 0.0295
-"""Half side (m) of a 5.9 cm square slab: 3 mm a side in the 6.5 cm opening, less than a pixel."""
+NEAR = 0.03
+"""Half side (m) of a 6 cm square slab (the largest of the shapes family): 2.5 mm a side in the
+6.5 cm opening, half a pixel."""
 
 
 def _slab(yaw, x=0.0013, y=0.0013):
     return [[NEAR, NEAR, 0.011], [x, y, 0.011, np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]]
 
 
-def test_only_a_width_within_a_pixel_of_the_margin_is_near_the_limit():
+def test_only_a_width_that_fits_the_opening_but_not_its_margin_is_near_the_limit():
     cfg = CFG
-    assert near_limit(((0.0, 0.059), (np.pi / 2, 0.059)), cfg)
-    assert near_limit(((0.0, 0.064), (np.pi / 2, 0.08)), cfg)  # measured over the margin
+    assert near_limit(((0.0, 0.062), (np.pi / 2, 0.062)), cfg)
+    assert near_limit(((0.0, 0.064), (np.pi / 2, 0.08)), cfg)
+    assert not near_limit(((0.0, 0.059), (np.pi / 2, 0.059)), cfg)  # fits with the margin
     assert not near_limit(((0.0, 0.045), (np.pi / 2, 0.059)), cfg)  # its narrow side is easy
     assert not near_limit(((0.0, 0.07), (np.pi / 2, 0.07)), cfg)  # wider than the opening
     assert not near_limit(None, cfg)
@@ -177,3 +179,24 @@ def test_a_near_limit_yaw_that_failed_on_the_block_is_not_clear_again():
         agent.remember_failure(first.pixel, first.theta + turn)
     d = agent.decide(hm)
     assert d.clear is False  # the full system pushes: a push moves it to a new offset
+
+
+def test_a_near_limit_grasp_does_not_count_as_clear_with_a_finger_on_a_neighbour():
+    from pushgrasp.agents import clearance
+    from pushgrasp.agents.face_align import WHOLE_WINDOW_PX, centred_on_surface, top_surface
+
+    # a 4 cm tall block 1 mm beyond the slab's +x face (a neighbour of the slab's own height
+    # would merge with its top into one surface, which is not near the limit)
+    neighbour = [[0.02, 0.03, 0.02], [0.0013 + NEAR + 0.001 + 0.02, 0.0013, 0.02, 1, 0, 0, 0]]
+    _, hm, truth = _heightmap([_slab(0.0), neighbour], LOW)
+    p = truth["pixel"][0]
+    top = np.zeros(hm.shape, dtype=bool)
+    pts = top_surface(hm, p, WHOLE_WINDOW_PX)
+    top[pts[:, 0], pts[:, 1]] = True
+    assert near_limit_faces(hm, p, LOW) is not None and not top[tuple(truth["pixel"][1])]
+    for yaw in (0.0, np.pi / 2):
+        assert not clearance.is_clear(hm, centred_on_surface(hm, p, yaw), yaw, LOW)  # the margin
+    towards = centred_on_surface(hm, p, 0.0)
+    assert not clearance.is_clear(hm, towards, 0.0, LOW, ignore=top)  # a finger on the neighbour
+    free = centred_on_surface(hm, p, np.pi / 2)
+    assert clearance.is_clear(hm, free, np.pi / 2, LOW, ignore=top)

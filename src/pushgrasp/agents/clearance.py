@@ -172,8 +172,11 @@ def angle_index(theta: float) -> int:
     return int(k) % NUM_ANGLES
 
 
-def is_clear(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool:
-    """Whether one grasp (pixel, θ) keeps both fingers clear (θ taken exactly, not binned)."""
+def is_clear(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig,
+             ignore: np.ndarray | None = None) -> bool:
+    """Whether one grasp (pixel, θ) keeps both fingers clear (θ taken exactly, not binned).
+    ignore: (H, W) bool, pixels that do not count (the top of a block nearly as wide as the
+    opening, whose edge pixels the widened footprints meet wherever the grasp is)."""
     hm = np.asarray(heightmap, dtype=np.float32)
     r, c = int(pixel[0]), int(pixel[1])
     g = cfg.gripper
@@ -182,6 +185,8 @@ def is_clear(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool
     n = hm.shape[0]
     rr, cc = r + offs[:, 0], c + offs[:, 1]
     ok = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
+    if ignore is not None:
+        ok[ok] &= ~ignore[rr[ok], cc[ok]]
     under = obstacles(hm[rr[ok], cc[ok]]).max(initial=0.0)
     return bool(under < tip_heights(hm[r:r + 1, c:c + 1], cfg)[0, 0] - TIP_CLEARANCE)
 

@@ -17,10 +17,11 @@ MIN_RECTANGULARITY of the bounding rectangle: not a merge of touching blocks, no
 object) and the turn is needed (θ more than ALIGNED off a face direction).
 
 A block nearly as wide as the opening (VPG's cubes and square slabs reach 6 cm against its
-6.5 cm) leaves the fingers 2–5 mm a side (`near_limit_faces`): less than a 5 mm pixel, so no grasp
-point on the pixel grid passes the clearance check, and its measured width may even exceed the
-margin. Its face directions are used all the same, since the diagonal the actor may propose is
-8.5 cm, and the grasp is centred on the surface's centroid (`centred_on_surface`).
+6.5 cm) leaves the fingers 2–3 mm a side, and its measured width fits the opening only
+without FIT_MARGIN (`near_limit_faces`): no grasp point on the 5 mm pixel grid passes the
+clearance check at a face yaw. Its face directions are used all the same, since the diagonal
+the actor may propose is 8.5 cm, and the grasp is centred on the surface's centroid
+(`centred_on_surface`).
 """
 
 from __future__ import annotations
@@ -122,15 +123,11 @@ def is_face_aligned(dirs, theta: float, cfg: SimConfig) -> bool:
 
 
 def near_limit(dirs, cfg: SimConfig) -> bool:
-    """Whether the narrowest width of the face directions dirs (face_directions, or None)
-    fits the opening itself but leaves less than a pixel more than FIT_MARGIN a side: too
-    little for a grasp point on the pixel grid to be checked clear, or centred by whole
-    pixels."""
-    if dirs is None:
-        return False
-    narrowest = min(w for _, w in dirs)
-    g = cfg.gripper
-    return g.max_opening - 2 * FIT_MARGIN - cfg.pixel_size < narrowest <= g.max_opening
+    """Whether the face directions dirs (face_directions, or None) hold none whose width fits
+    the opening with FIT_MARGIN a side, but one that fits the opening itself: too little room
+    for a grasp point on the pixel grid to be checked clear, or centred by whole pixels."""
+    return (dirs is not None and not _fitting(dirs, cfg)
+            and any(w <= cfg.gripper.max_opening for _, w in dirs))
 
 
 def near_limit_faces(heightmap: np.ndarray, pixel, cfg: SimConfig):

@@ -43,6 +43,7 @@ from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
 from pushgrasp.agents.face_align import (
+    WHOLE_WINDOW_PX,
     aligned_yaws,
     centred_on_surface,
     face_directions,
@@ -354,7 +355,8 @@ class DualBranchGraspPolicy:
         none has, the proposal stays, with clear False (its grasp would slip: the full system
         pushes). With jaw_check, a yaw with a neighbour across the jaw (`agents.jaw`) does not
         end the search; if nothing better is found, the first such grasp is returned with clear
-        False. A proposal already without a clear grasp (clear False) is only turned."""
+        False. A proposal already without a clear grasp (clear False) is only turned, but for a
+        block near the limit (_near_limit_grasp)."""
         def fits(p, yaw):
             return not clear or clearance.is_clear(hm, p, yaw, self.cfg)
 
@@ -373,6 +375,8 @@ class DualBranchGraspPolicy:
             alone = next((y for y in ok if not neighbour_in_jaw(hm, p, y, self.cfg)), None)
             return (alone, True) if alone is not None else ((ok[0], False) if ok else (None, False))
 
+        if not clear and self.clearance and self._near(hm, pixel) is not None:
+            return self._near_limit_grasp(hm, pixel, theta, code, same_block)
         yaw, alone = at(pixel, theta)
         if alone or not clear:
             if yaw is None:
@@ -391,14 +395,27 @@ class DualBranchGraspPolicy:
             p, y = crowded
             return p, y, code if (p is pixel and y == theta) else encode_grasp_angle(y), False
         if self._near(hm, pixel) is not None:
-            # it fits the opening but not its margin, which 5 mm pixels cannot check: a face
-            # yaw not failed on it counts as clear (centred in _refine)
-            yaws = self._yaws(hm, pixel, theta)
-            fresh = [y for y in yaws if not self.failed.failed_near(
-                pixel, y, RETRY_PX, RETRY_TURN, same_block)]
-            yaw = (fresh or yaws)[0]
-            return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), bool(fresh)
+            return self._near_limit_grasp(hm, pixel, theta, code, same_block)
         return pixel, theta, code, False
+
+    def _near_limit_grasp(self, hm, pixel, theta, code, same_block):
+        """(pixel, θ, code, clear) on a block nearly as wide as the opening
+        (face_align.near_limit_faces): the first face yaw not failed on it whose grasp, centred
+        on its top (face_align.centred_on_surface), keeps both fingers clear of everything but
+        that top (5 mm pixels cannot check its 2–3 mm a side) and, with jaw_check, has no
+        neighbour across the jaw; else the first face yaw, not clear."""
+        yaws = self._yaws(hm, pixel, theta)
+        top = np.zeros(hm.shape, dtype=bool)
+        pts = top_surface(hm, pixel, WHOLE_WINDOW_PX)
+        top[pts[:, 0], pts[:, 1]] = True
+        for y in yaws:
+            if self.failed.failed_near(pixel, y, RETRY_PX, RETRY_TURN, same_block):
+                continue
+            p = centred_on_surface(hm, pixel, y)
+            if clearance.is_clear(hm, p, y, self.cfg, ignore=top) and not (
+                    self.jaw_check and neighbour_in_jaw(hm, p, y, self.cfg)):
+                return p, y, code if y == theta else encode_grasp_angle(y), True
+        return pixel, yaws[0], code if yaws[0] == theta else encode_grasp_angle(yaws[0]), False
 
     def _best_clear(self, hm, scores, mask):
         """(pixel, its (NUM_ANGLES,) robustness) of the highest-scoring candidate with a robust
