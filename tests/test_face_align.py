@@ -195,8 +195,8 @@ def test_a_near_limit_grasp_does_not_count_as_clear_with_a_finger_on_a_neighbour
     top[pts[:, 0], pts[:, 1]] = True
     assert near_limit_faces(hm, p, LOW) is not None and not top[tuple(truth["pixel"][1])]
     for yaw in (0.0, np.pi / 2):
-        assert not clearance.is_clear(hm, centred_on_surface(hm, p, yaw), yaw, LOW)  # the margin
-    towards = centred_on_surface(hm, p, 0.0)
+        assert not clearance.is_clear(hm, centred_on_surface(pts, p, yaw), yaw, LOW)  # the margin
+    towards = centred_on_surface(pts, p, 0.0)
     assert not clearance.is_clear(hm, towards, 0.0, LOW, ignore=top)  # a finger on the neighbour
-    free = centred_on_surface(hm, p, np.pi / 2)
+    free = centred_on_surface(pts, p, np.pi / 2)
     assert clearance.is_clear(hm, free, np.pi / 2, LOW, ignore=top)

@@ -30,7 +30,7 @@ import numpy as np
 from scipy import ndimage
 
 from pushgrasp.config import OCCUPIED_HEIGHT, SimConfig
-from pushgrasp.geometry import pixel_to_world, wrap_half_turn
+from pushgrasp.geometry import direction_in_pixels, pixel_to_world, wrap_half_turn
 from pushgrasp.sim.families import FIT_MARGIN
 
 TOP_TOLERANCE = 0.006
@@ -47,8 +47,9 @@ ALIGNED = np.radians(10.0)
 """θ within this of a face direction is left as the actor proposed it."""
 
 WHOLE_WINDOW_PX = 24
-"""Half-size (pixels) of the window a near-limit block's whole top surface must lie within
-(12 cm each way: the diagonal of the largest block that fits, from any of its pixels)."""
+"""Half-size (pixels, 12 cm) of the window in which a block's whole top surface is found: the
+longest blocks of the families (12 cm) fit it from either end, and the diagonal of the largest
+block that fits the opening from any of its pixels."""
 CENTRED_ACROSS_PX = 2.0
 """A grasp centred on a near-limit block (centred_on_surface) stays within this many pixels of
 the centroid across the closing axis (1 cm: the fingers are 2 cm wide)."""
@@ -73,11 +74,15 @@ def top_surface(heightmap: np.ndarray, pixel, window_px: int = WINDOW_PX,
     return np.stack([rows + r0, cols + c0], axis=1)
 
 
-def face_directions(heightmap: np.ndarray, pixel, cfg: SimConfig, window_px: int = WINDOW_PX):
+def face_directions(heightmap: np.ndarray, pixel, cfg: SimConfig):
     """((yaw_a, width_a), (yaw_b, width_b)) of the top surface's bounding rectangle at pixel,
     yaw_b = yaw_a + 90°, widths in metres along each; None where the surface is too small or
     not rectangular."""
-    pts = top_surface(heightmap, pixel, window_px)
+    return surface_directions(top_surface(heightmap, pixel), cfg)
+
+
+def surface_directions(pts: np.ndarray, cfg: SimConfig):
+    """face_directions of the surface pts ((N, 2) row, col, as top_surface gives)."""
     if len(pts) < MIN_PIXELS:
         return None
     xy = pixel_to_world(pts, cfg)
@@ -130,35 +135,33 @@ def near_limit(dirs, cfg: SimConfig) -> bool:
             and any(w <= cfg.gripper.max_opening for _, w in dirs))
 
 
-def near_limit_faces(heightmap: np.ndarray, pixel, cfg: SimConfig):
-    """face_directions of the whole top surface at pixel (within WHOLE_WINDOW_PX, touching
-    neither that window's edge nor the heightmap's) where they are near_limit; else None. A
-    surface cut by the window or the map's edge (touching blocks of one height, a block partly
-    out of view) shows widths that are not its block's."""
-    pts = top_surface(heightmap, pixel, WHOLE_WINDOW_PX)
-    if len(pts) < MIN_PIXELS:
-        return None
+def near_limit_faces(heightmap: np.ndarray, pixel, cfg: SimConfig, top: np.ndarray | None = None):
+    """surface_directions of the whole top surface at pixel (top, or top_surface within
+    WHOLE_WINDOW_PX) where they are near_limit and it touches neither that window's edge nor
+    the heightmap's; else None. A surface cut by the window or the map's edge (touching blocks
+    of one height, a block partly out of view) shows widths that are not its block's."""
+    if top is None:
+        top = top_surface(heightmap, pixel, WHOLE_WINDOW_PX)
     r, c, n = int(pixel[0]), int(pixel[1]), np.asarray(heightmap).shape[0]
-    lo = np.array([max(r - WHOLE_WINDOW_PX, 0), max(c - WHOLE_WINDOW_PX, 0)])
-    hi = np.array([min(r + WHOLE_WINDOW_PX, n - 1), min(c + WHOLE_WINDOW_PX, n - 1)])
-    if np.any(pts == lo) or np.any(pts == hi) or np.any(pts == 0) or np.any(pts == n - 1):
+    lo = (max(r - WHOLE_WINDOW_PX, 0), max(c - WHOLE_WINDOW_PX, 0))  # the map's edge, if nearer
+    hi = (min(r + WHOLE_WINDOW_PX, n - 1), min(c + WHOLE_WINDOW_PX, n - 1))
+    if len(top) < MIN_PIXELS or np.any(top == lo) or np.any(top == hi):
         return None
-    dirs = face_directions(heightmap, pixel, cfg, WHOLE_WINDOW_PX)
+    dirs = surface_directions(top, cfg)
     return dirs if near_limit(dirs, cfg) else None
 
 
-def centred_on_surface(heightmap: np.ndarray, pixel, yaw: float) -> np.ndarray:
-    """The pixel of the top surface at pixel (top_surface, WHOLE_WINDOW_PX) nearest its centroid
-    along the closing axis at yaw, within CENTRED_ACROSS_PX of it across: a centre good to a
-    fraction of a pixel along the axis, where a pixel's 5 mm is more than the fingers have."""
-    pts = top_surface(heightmap, pixel, WHOLE_WINDOW_PX)
-    if not len(pts):
+def centred_on_surface(top: np.ndarray, pixel, yaw: float) -> np.ndarray:
+    """The pixel of the top surface top ((N, 2), as top_surface gives) nearest its centroid
+    along the closing axis at yaw, within CENTRED_ACROSS_PX of it across (pixel where there is
+    none): a centre good to a fraction of a pixel along the axis, where a pixel's 5 mm is more
+    than the fingers have."""
+    if not len(top):
         return np.asarray(pixel, dtype=np.int64)
-    rel = pts - pts.mean(axis=0)
-    along_px = np.array([-np.sin(yaw), np.cos(yaw)])  # geometry.direction_in_pixels
-    along = np.abs(rel @ along_px)
-    across = np.abs(rel @ np.array([along_px[1], -along_px[0]]))
+    rel = top - top.mean(axis=0)
+    along = np.abs(rel @ direction_in_pixels(yaw))
+    across = np.abs(rel @ direction_in_pixels(yaw + np.pi / 2))
     cost = np.where(across <= CENTRED_ACROSS_PX, along + 0.1 * across, np.inf)
     if not np.isfinite(cost).any():
         return np.asarray(pixel, dtype=np.int64)
-    return pts[int(np.argmin(cost))].astype(np.int64)
+    return top[int(np.argmin(cost))].astype(np.int64)

@@ -70,13 +70,11 @@ SEARCH_CHUNK = 8
 """Of those, the first this many are checked alone first (most searches end there)."""
 RETRY_PX = 6
 """Within this many pixels (3 cm, about one block) of a failed grasp, or on the top surface
-through it (`face_align.top_surface`), face alignment does not close at the failed yaw again:
-it tries the block's other pair of faces (a block leaning on another reads as a strip across
-its slope, the same failed yaw each time). The surface covers long blocks: on validation packed
-scenes at μ = 1.5 the grasp agent failed on one 11.6 cm block ten times, at pixels 9–10 apart."""
-MEMORY_WINDOW_PX = 24
-"""Half-size (pixels, 12 cm) of the window in which a failure's top surface is found: the
-longest blocks of the families (12 cm) fit it from either end."""
+through it (`face_align.top_surface` within `face_align.WHOLE_WINDOW_PX`), face alignment
+does not close at the failed yaw again: it tries the block's other pair of faces (a block
+leaning on another reads as a strip across its slope, the same failed yaw each time). The
+surface covers long blocks: on validation packed scenes at μ = 1.5 the grasp agent failed on
+one 11.6 cm block ten times, at pixels 9–10 apart."""
 RETRY_TURN = np.radians(30.0)
 """A yaw this near a failed one counts as the same."""
 MIN_ROBUSTNESS = 0.5
@@ -276,7 +274,7 @@ class DualBranchGraspPolicy:
             pixel, theta, code, clear = self._aligned_grasp(hm, scores, mask, pixel, theta,
                                                             code, clear, patches)
         if self.align and self._near(hm, pixel) is not None:
-            pixel = centred_on_surface(hm, pixel, theta)
+            pixel = centred_on_surface(self._top(hm, pixel), pixel, theta)
         elif self.centre:
             moved = centre_grasp(hm, pixel, theta, self.cfg)
             if not np.array_equal(moved, pixel) and (
@@ -286,22 +284,26 @@ class DualBranchGraspPolicy:
             aligned = bool(clear) and is_face_aligned(self._faces(hm, pixel), theta, self.cfg)
         return pixel, theta, code, clear, aligned
 
-    def _on_surface(self, hm, surface_pixel, pixel) -> bool:
-        """Whether pixel lies on the top surface (face_align.top_surface, within
-        MEMORY_WINDOW_PX) through surface_pixel in the heightmap decided on, each surface found
-        once per heightmap."""
+    def _top(self, hm, pixel) -> np.ndarray:
+        """The whole top surface through pixel (face_align.top_surface within WHOLE_WINDOW_PX)
+        in the heightmap decided on, once per pixel."""
         tops = self._memo.setdefault("tops", {})
-        key = (int(surface_pixel[0]), int(surface_pixel[1]))
+        key = (int(pixel[0]), int(pixel[1]))
         if key not in tops:
-            tops[key] = {tuple(q) for q in top_surface(hm, key, MEMORY_WINDOW_PX).tolist()}
-        return (int(pixel[0]), int(pixel[1])) in tops[key]
+            tops[key] = top_surface(hm, key, WHOLE_WINDOW_PX)
+        return tops[key]
+
+    def _on_surface(self, hm, surface_pixel, pixel) -> bool:
+        """Whether pixel lies on the whole top surface (_top) through surface_pixel."""
+        top = self._top(hm, surface_pixel)
+        return bool(np.any((top[:, 0] == int(pixel[0])) & (top[:, 1] == int(pixel[1]))))
 
     def _near(self, hm, pixel):
         """face_align.near_limit_faces at pixel of the heightmap decided on, once per pixel."""
         near = self._memo.setdefault("near", {})
         key = (int(pixel[0]), int(pixel[1]))
         if key not in near:
-            near[key] = near_limit_faces(hm, key, self.cfg)
+            near[key] = near_limit_faces(hm, key, self.cfg, self._top(hm, key))
         return near[key]
 
     def _yaws(self, hm, pixel, theta: float) -> list[float]:
@@ -405,13 +407,13 @@ class DualBranchGraspPolicy:
         that top (5 mm pixels cannot check its 2–3 mm a side) and, with jaw_check, has no
         neighbour across the jaw; else the first face yaw, not clear."""
         yaws = self._yaws(hm, pixel, theta)
+        pts = self._top(hm, pixel)
         top = np.zeros(hm.shape, dtype=bool)
-        pts = top_surface(hm, pixel, WHOLE_WINDOW_PX)
         top[pts[:, 0], pts[:, 1]] = True
         for y in yaws:
             if self.failed.failed_near(pixel, y, RETRY_PX, RETRY_TURN, same_block):
                 continue
-            p = centred_on_surface(hm, pixel, y)
+            p = centred_on_surface(pts, pixel, y)
             if clearance.is_clear(hm, p, y, self.cfg, ignore=top) and not (
                     self.jaw_check and neighbour_in_jaw(hm, p, y, self.cfg)):
                 return p, y, code if y == theta else encode_grasp_angle(y), True
