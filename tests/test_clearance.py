@@ -129,13 +129,13 @@ class _BlockedGrasp:
     def reset(self, seed):
         pass
 
-    def observe(self, info):
+    def observe(self, info, heightmap=None):
         pass
 
-    def forget_failures(self):
+    def forget_failures(self, heightmap=None):
         pass
 
-    def remember_failure(self, pixel):
+    def remember_failure(self, pixel, theta=None, heightmap=None):
         pass
 
     def acted_on(self, d, keys=("pixel", "theta", "q")):

@@ -131,6 +131,40 @@ def test_the_failure_memory_keeps_yaws_only_near_their_failure():
     assert not m.failed_near((12, 12), 0.3 + np.pi / 2, 6, turn)  # the other pair of faces
 
 
+def test_a_failure_is_forgotten_only_where_the_scene_around_it_changed():
+    from pushgrasp.agents.memory import FailureMemory
+
+    hm = np.zeros((100, 100), np.float32)
+    hm[20:28, 20:28] = hm[70:78, 70:78] = 0.03
+    m = FailureMemory()
+    m.remember((24, 24), 0.3, hm)
+    m.remember((74, 74), 0.1, hm)
+    m.remember((50, 50), 0.2)  # remembered without a view: any change forgets it
+    after = hm.copy()
+    after[70:78, 70:78] = 0.0  # the block at (74, 74) was picked
+    m.forget_changed(after, 9, 10)
+    assert list(m) == [(24, 24)] and m.yaws == [0.3]
+    nudged = after.copy()
+    nudged[20:28, 28:31] = 0.03  # 24 pixels of it moved, 4 pixels from the failure
+    m.forget_changed(nudged, 9, 10)
+    assert list(m) == []
+
+
+def test_a_success_elsewhere_keeps_the_grasp_agents_failure_but_exploring_forgets_it():
+    agent = make_policy("grasp")
+    hm = np.zeros((100, 100), np.float32)
+    hm[20:28, 20:28] = hm[70:78, 70:78] = 0.03
+    picked = hm.copy()
+    picked[70:78, 70:78] = 0.0
+    for view, kept in ((picked, [(24, 24)]), (None, [])):
+        agent.reset(0)
+        agent.last_decision = {"pixel": (24, 24), "theta": 0.3}
+        agent.observe({"primitive": 0, "grasp_success": False}, hm)
+        agent.last_decision = {"pixel": (74, 74), "theta": 0.0}
+        agent.observe({"primitive": 0, "grasp_success": True}, view)
+        assert list(agent.failed) == kept
+
+
 NEAR = 0.03
 """Half side (m) of a 6 cm square slab (the largest of the shapes family): 2.5 mm a side in the
 6.5 cm opening, half a pixel."""
@@ -179,6 +213,10 @@ def test_a_near_limit_yaw_that_failed_on_the_block_is_not_clear_again():
         agent.remember_failure(first.pixel, first.theta + turn)
     d = agent.decide(hm)
     assert d.clear is False  # the full system pushes: a push moves it to a new offset
+    # a grasp made anyway (the grasp agent alone, a forced one) does not repeat a failed yaw
+    turns = [abs(float(np.mod(d.theta - first.theta - t + np.pi / 2, np.pi) - np.pi / 2))
+             for t in (0.0, np.pi / 2)]
+    assert min(turns) > np.radians(30), np.degrees(turns)
 
 
 def test_a_near_limit_grasp_does_not_count_as_clear_with_a_finger_on_a_neighbour():

@@ -27,13 +27,13 @@ class StubGrasp:
     def reset(self, seed):
         pass
 
-    def observe(self, info):
+    def observe(self, info, heightmap=None):
         pass
 
-    def forget_failures(self):
+    def forget_failures(self, heightmap=None):
         self.failed.forget()
 
-    def remember_failure(self, pixel):
+    def remember_failure(self, pixel, theta=None, heightmap=None):
         self.failed.remember(pixel)
 
     def acted_on(self, d, keys=("pixel", "theta", "q")):

@@ -31,6 +31,9 @@ OCCUPIED_HEIGHT = 0.005
 """Metres: a heightmap pixel higher than this above the table is part of a block (5 mm)."""
 CHANGE_HEIGHT = 0.01
 """Metres a heightmap pixel must move between two views to count as changed (1 cm, VPG's)."""
+CHANGED_PIXELS = 10
+"""A scene (or the neighbourhood of a failed grasp) changed when at least this many heightmap
+pixels moved by more than CHANGE_HEIGHT."""
 DEFAULT_THRESHOLD = 0.7
 """The full system's default push threshold τ (a grasp is executed when Q ≥ τ)."""
 

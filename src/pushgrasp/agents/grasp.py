@@ -4,8 +4,11 @@ angle critic → Q of the decision (kept in ``last_decision`` for the push gate,
 Greedy at evaluation. Heightmap-only rules wrap the argmax (documented decisions, all
 off-able): pixels no higher than ``OCCUPIED_HEIGHT`` (empty table) are never chosen while any
 block is visible; after a failed grasp the pixels within ``avoid_radius`` of it are avoided
-until the next successful grasp — a deterministic policy would otherwise repeat an identical
-failing grasp on an unchanged scene until the episode is truncated; and with ``centre`` the
+until the scene around it changes (greedy decisions: ``forget_radius_px``; while exploring,
+until the next successful grasp anywhere) — a deterministic policy would otherwise repeat an
+identical failing grasp on an unchanged scene until the episode is truncated, and, with the
+memory cleared by every success, came back to it after each (on a validation shapes scene, 7
+failures on one object); and with ``centre`` the
 greedy grasp is moved along its closing axis onto the middle of what the fingers would close
 on (`agents.centring`), with θ kept and the patch and Q taken at the moved pixel.
 
@@ -53,7 +56,7 @@ from pushgrasp.agents.face_align import (
 )
 from pushgrasp.agents.jaw import neighbour_in_jaw
 from pushgrasp.agents.memory import FailureMemory, avoid_all
-from pushgrasp.config import OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
+from pushgrasp.config import CHANGED_PIXELS, OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import decode_grasp_angle, encode_grasp_angle, wrap_half_turn, zero_pad
 from pushgrasp.models.grasp import HEIGHT_SCALE, GraspNets
 from pushgrasp.models.runtime import RUNTIMES, make_runtime
@@ -183,14 +186,18 @@ class DualBranchGraspPolicy:
         self.last_full_decision = None
 
     # ------------------------------------------------------------------ failure memory
-    def forget_failures(self) -> None:
-        """The scene changed: failed pixels may be grasped again."""
-        self.failed.forget()
+    def forget_failures(self, heightmap=None) -> None:
+        """The scene changed: failed pixels may be grasped again; given the heightmap now, only
+        those around which it changed (FailureMemory.forget_changed within forget_radius_px)."""
+        if heightmap is None:
+            self.failed.forget()
+        else:
+            self.failed.forget_changed(heightmap, forget_radius_px(self.cfg), CHANGED_PIXELS)
 
-    def remember_failure(self, pixel, theta: float | None = None) -> None:
+    def remember_failure(self, pixel, theta: float | None = None, heightmap=None) -> None:
         """A grasp at yaw theta (or a push the full system made from it: no theta) at pixel
-        failed."""
-        self.failed.remember(pixel, theta)
+        failed; heightmap: the view after it, for forget_failures(heightmap)."""
+        self.failed.remember(pixel, theta, heightmap)
 
     def acted_on(self, decision: GraspDecision, keys=("pixel", "theta", "q")) -> None:
         """Record decision as the one taken (another policy, the full system, acted on it), so
@@ -370,8 +377,7 @@ class DualBranchGraspPolicy:
             has no neighbour across it at that yaw; else (the first such yaw, False), or (None,
             False)."""
             yaws = self._yaws(hm, p, th)
-            ok = [y for y in yaws if fits(p, y) and not self.failed.failed_near(
-                p, y, RETRY_PX, RETRY_TURN, same_block)]
+            ok = [y for y in yaws if fits(p, y) and self._untried(p, y, same_block)]
             if not (clear and self.jaw_check):
                 return (ok[0], True) if ok else (None, False)
             alone = next((y for y in ok if not neighbour_in_jaw(hm, p, y, self.cfg)), None)
@@ -382,7 +388,7 @@ class DualBranchGraspPolicy:
         yaw, alone = at(pixel, theta)
         if alone or not clear:
             if yaw is None:
-                yaw = self._yaws(hm, pixel, theta)[0]
+                yaw = self._fallback_yaw(pixel, theta, self._yaws(hm, pixel, theta), same_block)
             return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), clear
         crowded = (pixel, yaw) if yaw is not None else None
         for r, c in zip(*np.divmod(_ranked(scores, mask, ALIGN_SEARCH), hm.shape[1])):
@@ -405,19 +411,30 @@ class DualBranchGraspPolicy:
         (face_align.near_limit_faces): the first face yaw not failed on it whose grasp, centred
         on its top (face_align.centred_on_surface), keeps both fingers clear of everything but
         that top (5 mm pixels cannot check its 2–3 mm a side) and, with jaw_check, has no
-        neighbour across the jaw; else the first face yaw, not clear."""
+        neighbour across the jaw. Else, not clear: the first face yaw not failed on it, or
+        _fallback_yaw."""
         yaws = self._yaws(hm, pixel, theta)
         pts = self._top(hm, pixel)
         top = np.zeros(hm.shape, dtype=bool)
         top[pts[:, 0], pts[:, 1]] = True
-        for y in yaws:
-            if self.failed.failed_near(pixel, y, RETRY_PX, RETRY_TURN, same_block):
-                continue
+        fresh = [y for y in yaws if self._untried(pixel, y, same_block)]
+        for y in fresh:
             p = centred_on_surface(pts, pixel, y)
             if clearance.is_clear(hm, p, y, self.cfg, ignore=top) and not (
                     self.jaw_check and neighbour_in_jaw(hm, p, y, self.cfg)):
                 return p, y, code if y == theta else encode_grasp_angle(y), True
-        return pixel, yaws[0], code if yaws[0] == theta else encode_grasp_angle(yaws[0]), False
+        y = fresh[0] if fresh else self._fallback_yaw(pixel, theta, yaws, same_block)
+        return pixel, y, code if y == theta else encode_grasp_angle(y), False
+
+    def _untried(self, pixel, yaw: float, same_block) -> bool:
+        """Whether no grasp near pixel, or on its block, failed at about this yaw."""
+        return not self.failed.failed_near(pixel, yaw, RETRY_PX, RETRY_TURN, same_block)
+
+    def _fallback_yaw(self, pixel, theta: float, yaws: list[float], same_block) -> float:
+        """The yaw of a grasp that has no untried face yaw at pixel: the actor's θ if it is
+        untried there, else the first face yaw (a grasp executed anyway, by the grasp agent
+        alone or a forced one, does not repeat a failure while another yaw is left)."""
+        return theta if self._untried(pixel, theta, same_block) else yaws[0]
 
     def _best_clear(self, hm, scores, mask):
         """(pixel, its (NUM_ANGLES,) robustness) of the highest-scoring candidate with a robust
@@ -442,23 +459,35 @@ class DualBranchGraspPolicy:
         p = np.array(np.unravel_index(best, hm.shape), dtype=np.int64)
         return p, robust[:, p[0], p[1]]
 
-    def observe(self, info: dict) -> None:
-        """Update the failed-grasp memory from the info of the step just taken."""
+    def observe(self, info: dict, heightmap=None) -> None:
+        """Update the failed-grasp memory from the info of the step just taken; with the
+        heightmap it produced (greedy decisions), a success forgets only the failures around
+        which the scene changed, without it (exploration, as the shipped weights were trained)
+        every failure."""
         if self.last_decision is None or info.get("primitive") != 0:
             return
         if info.get("grasp_success"):
-            self.forget_failures()
+            self.forget_failures(heightmap)
         else:
-            self.remember_failure(self.last_decision["pixel"], self.last_decision.get("theta"))
+            self.remember_failure(self.last_decision["pixel"], self.last_decision.get("theta"),
+                                  heightmap)
 
     def act(self, obs: dict, info: dict, explore: bool = False) -> dict:
         if not isinstance(obs, dict) or "heightmap" not in obs:
             raise ValueError("observation must be a dict with a 'heightmap' array")
-        self.observe(info or {})
+        self.observe(info or {}, None if explore else np.asarray(obs["heightmap"]))
         d = self.decide(obs["heightmap"], explore=explore)
         self.last_decision = d.summary()
         self.last_full_decision = d
         return make_action(0, d.pixel, d.theta)
+
+
+def forget_radius_px(cfg) -> int:
+    """Pixels around a failed grasp within which a change of the scene makes it worth trying
+    again: the reach of its open fingers from the grasp centre (half the opening plus a
+    finger's thickness, 4.25 cm: 9 pixels)."""
+    reach = cfg.gripper.max_opening / 2 + cfg.gripper.finger_thickness
+    return int(np.ceil(reach / cfg.pixel_size - 1e-9))
 
 
 def _ranked(scores: np.ndarray, mask: np.ndarray, n: int) -> np.ndarray:

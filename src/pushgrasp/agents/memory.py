@@ -6,24 +6,46 @@ from __future__ import annotations
 
 import numpy as np
 
+from pushgrasp.config import CHANGE_HEIGHT
 from pushgrasp.geometry import wrap_half_turn
 
 
 class FailureMemory:
     """Pixels (row, col) of failed actions since the memory was last forgotten, with the grasp
-    yaw of each where one was given."""
+    yaw of each where one was given, and the heightmap seen after it where one was given (for
+    forget_changed)."""
 
     def __init__(self):
         self.pixels: list[tuple[int, int]] = []
         self.yaws: list[float | None] = []
+        self.views: list[np.ndarray | None] = []
 
-    def remember(self, pixel, yaw: float | None = None) -> None:
+    def remember(self, pixel, yaw: float | None = None, heightmap=None) -> None:
         self.pixels.append(tuple(int(x) for x in pixel))
         self.yaws.append(None if yaw is None else float(yaw))
+        self.views.append(None if heightmap is None else np.asarray(heightmap))
 
     def forget(self) -> None:
         self.pixels = []
         self.yaws = []
+        self.views = []
+
+    def forget_changed(self, heightmap, radius: int, min_pixels: int) -> None:
+        """Forget the failures around which the scene changed: at least min_pixels pixels
+        within radius (Chebyshev) of the failed pixel moved by more than CHANGE_HEIGHT since the
+        heightmap remembered with it (a failure remembered without one is forgotten)."""
+        hm = np.asarray(heightmap)
+        keep = []
+        for i, ((r, c), view) in enumerate(zip(self.pixels, self.views)):
+            if view is None or view.shape != hm.shape:
+                continue
+            window = (slice(max(r - radius, 0), r + radius + 1),
+                      slice(max(c - radius, 0), c + radius + 1))
+            if (np.abs(hm[window] - view[window]) > CHANGE_HEIGHT).sum() < min_pixels:
+                keep.append(i)
+        self.pixels = [self.pixels[i] for i in keep]
+        self.yaws = [self.yaws[i] for i in keep]
+        self.views = [self.views[i] for i in keep]
 
     def yaws_near(self, pixel, radius: int, same_block=None) -> list[float]:
         """Yaws of the failures within radius pixels (Chebyshev) of pixel, or, with

@@ -27,9 +27,10 @@ episode at action efficiency 90.5%, against 0.38 and 96.6% with this rule, grasp
 
 Two rules keep the gate from pushing forever (the paper leaves this open; both are ours):
 
-* after a push that changed the scene (≥ ``CHANGED_PIXELS`` pixels moved by more than 1 cm) the
-  grasp agent's memory of failed pixels is cleared; after one that changed nothing, its pixel is
-  added to that memory, so the position branch proposes another place;
+* after a push that changed the scene (≥ ``config.CHANGED_PIXELS`` pixels moved by more than
+  1 cm) the grasp agent forgets the failures around which the scene changed (all of them while
+  exploring: `agents.grasp`); after one that changed nothing, its pixel is added to that
+  memory, so the position branch proposes another place;
 * after ``max_consecutive_pushes`` pushes in a row the proposed grasp is executed whatever Q.
 
 With the grasp agent's finger-clearance check on, a proposal for which no pixel has a clear
@@ -56,10 +57,14 @@ import numpy as np
 
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.grasp import GraspDecision
-from pushgrasp.config import CHANGE_HEIGHT, DEFAULT_THRESHOLD, ConfigError, SimConfig
+from pushgrasp.config import (
+    CHANGE_HEIGHT,
+    CHANGED_PIXELS,
+    DEFAULT_THRESHOLD,
+    ConfigError,
+    SimConfig,
+)
 
-CHANGED_PIXELS = 10
-"""A push changed the scene when at least this many heightmap pixels moved by > 1 cm."""
 SAME_SURFACE = 0.01
 """Pixels within this height of the proposed pixel's belong to the same block top."""
 MAX_STEP_BACK = 12
@@ -261,13 +266,14 @@ class FullSystemPolicy:
             raise ValueError("observation must be a dict with a 'heightmap' array")
         info = info or {}
         hm = obs["heightmap"]
-        self.grasp.observe(info)
+        view = None if explore else np.asarray(hm)
+        self.grasp.observe(info, view)
         if info.get("primitive") == 1 and self._before_push is not None:
             moved = np.abs(np.asarray(hm) - self._before_push) > CHANGE_HEIGHT
             if moved.sum() >= CHANGED_PIXELS:
-                self.grasp.forget_failures()
+                self.grasp.forget_failures(view)
             else:
-                self.grasp.remember_failure(self.last_decision["pixel"])
+                self.grasp.remember_failure(self.last_decision["pixel"], heightmap=view)
         d = self.grasp.decide(hm, explore=explore)
         passes = passes_gate(d, self.threshold, self.trust_aligned)
         if self.alternatives and not explore and not passes:
