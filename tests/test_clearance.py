@@ -129,6 +129,9 @@ class _BlockedGrasp:
     def reset(self, seed):
         pass
 
+    def view_for_memory(self, heightmap, explore):
+        return None
+
     def observe(self, info, heightmap=None):
         pass
 

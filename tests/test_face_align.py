@@ -4,7 +4,13 @@ import numpy as np
 
 from pushgrasp.agents import make_action, make_policy
 from pushgrasp.agents.antipodal import face_angles
-from pushgrasp.agents.face_align import aligned_yaws, face_directions, near_limit, near_limit_faces
+from pushgrasp.agents.face_align import (
+    aligned_yaws,
+    face_directions,
+    is_face_aligned,
+    near_limit,
+    near_limit_faces,
+)
 from pushgrasp.config import SimConfig, replace
 from pushgrasp.env import ClutterEnv
 
@@ -163,6 +169,37 @@ def test_a_success_elsewhere_keeps_the_grasp_agents_failure_but_exploring_forget
         agent.last_decision = {"pixel": (74, 74), "theta": 0.0}
         agent.observe({"primitive": 0, "grasp_success": True}, view)
         assert list(agent.failed) == kept
+
+
+def _rectangle_map(yaw, half=(0.022, 0.016), height=0.03):
+    """A synthetic heightmap of one level block top at the map centre, turned by yaw."""
+    from pushgrasp.geometry import pixel_to_world
+
+    rows, cols = np.mgrid[0:100, 0:100]
+    xy = pixel_to_world(np.stack([rows.ravel(), cols.ravel()], axis=1), CFG)
+    u = xy @ np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+    inside = (np.abs(u[:, 0]) <= half[0]) & (np.abs(u[:, 1]) <= half[1])
+    return np.where(inside, height, 0.0).reshape(100, 100).astype(np.float32)
+
+
+def test_a_partly_covered_top_still_turns_the_grasp_onto_its_faces_but_is_not_aligned():
+    from pushgrasp.agents.face_align import partial_directions
+
+    agent = make_policy("grasp")
+    rows, cols = np.mgrid[0:100, 0:100]
+    for yaw in (0.2, 0.5, 1.2):
+        hm = _rectangle_map(yaw)
+        hm[(rows < 50) & (cols < 50) & (rows >= 41) & (cols >= 41)] = 0.05  # across a corner
+        lower = np.argwhere((hm > 0.02) & (hm < 0.04))
+        p = lower[len(lower) // 2]
+        assert face_directions(hm, p, CFG) is None  # not a whole rectangle any more
+        (a, _), _ = partial_directions(hm, p, CFG)
+        off = abs(float(np.mod(a - yaw + np.pi / 4, np.pi / 2) - np.pi / 4))
+        assert np.degrees(off) < 6, (yaw, np.degrees(a))
+        yaws = agent._yaws(hm, p, yaw + np.pi / 4)  # the actor's θ half-way between the faces
+        assert all(np.degrees(abs(float(np.mod(y - yaw + np.pi / 4, np.pi / 2) - np.pi / 4))) < 6
+                   for y in yaws), (yaw, np.degrees(yaws))
+        assert not is_face_aligned(face_directions(hm, p, CFG), yaws[0], CFG)
 
 
 NEAR = 0.03

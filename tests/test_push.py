@@ -27,6 +27,9 @@ class StubGrasp:
     def reset(self, seed):
         pass
 
+    def view_for_memory(self, heightmap, explore):
+        return None
+
     def observe(self, info, heightmap=None):
         pass
 

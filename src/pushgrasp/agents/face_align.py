@@ -46,6 +46,11 @@ MIN_RECTANGULARITY = 0.7
 ALIGNED = np.radians(10.0)
 """θ within this of a face direction is left as the actor proposed it."""
 
+PARTIAL_RECTANGULARITY = 0.5
+"""A surface filling less than MIN_RECTANGULARITY but at least this share of its bounding
+rectangle (a top partly covered by another block, or cut by a neighbour of its height) still
+gives the directions θ is turned to (`partial_directions`), but no face-aligned grasp."""
+
 WHOLE_WINDOW_PX = 24
 """Half-size (pixels, 12 cm) of the window in which a block's whole top surface is found: the
 longest blocks of the families (12 cm) fit it from either end, and the diagonal of the largest
@@ -81,8 +86,9 @@ def face_directions(heightmap: np.ndarray, pixel, cfg: SimConfig):
     return surface_directions(top_surface(heightmap, pixel), cfg)
 
 
-def surface_directions(pts: np.ndarray, cfg: SimConfig):
-    """face_directions of the surface pts ((N, 2) row, col, as top_surface gives)."""
+def surface_directions(pts: np.ndarray, cfg: SimConfig, min_fill: float = MIN_RECTANGULARITY):
+    """face_directions of the surface pts ((N, 2) row, col, as top_surface gives); None where
+    it fills less than min_fill of its bounding rectangle."""
     if len(pts) < MIN_PIXELS:
         return None
     xy = pixel_to_world(pts, cfg)
@@ -92,10 +98,20 @@ def surface_directions(pts: np.ndarray, cfg: SimConfig):
     ext_a = np.ptp(along, axis=0) + cfg.pixel_size
     ext_b = np.ptp(across, axis=0) + cfg.pixel_size
     k = int(np.argmin(ext_a * ext_b))
-    if len(pts) * cfg.pixel_size ** 2 < MIN_RECTANGULARITY * ext_a[k] * ext_b[k]:
+    if len(pts) * cfg.pixel_size ** 2 < min_fill * ext_a[k] * ext_b[k]:
         return None
     a = float(_ANGLES[k])
     return (a, float(ext_a[k])), (a + np.pi / 2, float(ext_b[k]))
+
+
+def partial_directions(heightmap: np.ndarray, pixel, cfg: SimConfig):
+    """face_directions of a top that is not a whole rectangle but fills at least
+    PARTIAL_RECTANGULARITY of its bounding rectangle: a block partly covered keeps the
+    rectangle's directions (within a few degrees where a quarter of it is hidden), and its
+    widths are those of the part in view, which the block's may exceed. On validation piles at
+    μ = 0.5 (seeds 900 020+), 22 of the grasp agent's 39 failures closed 35–45° off the faces of
+    a level block whose top face_directions could not read."""
+    return surface_directions(top_surface(heightmap, pixel), cfg, PARTIAL_RECTANGULARITY)
 
 
 def _fitting(dirs, cfg: SimConfig) -> list[float]:

@@ -4,11 +4,11 @@ angle critic → Q of the decision (kept in ``last_decision`` for the push gate,
 Greedy at evaluation. Heightmap-only rules wrap the argmax (documented decisions, all
 off-able): pixels no higher than ``OCCUPIED_HEIGHT`` (empty table) are never chosen while any
 block is visible; after a failed grasp the pixels within ``avoid_radius`` of it are avoided
-until the scene around it changes (greedy decisions: ``forget_radius_px``; while exploring,
-until the next successful grasp anywhere) — a deterministic policy would otherwise repeat an
-identical failing grasp on an unchanged scene until the episode is truncated, and, with the
-memory cleared by every success, came back to it after each (on a validation shapes scene, 7
-failures on one object); and with ``centre`` the
+until the scene around it changes (greedy decisions with ``local_forget``: within
+``forget_radius_px``; while exploring, until the next successful grasp anywhere). A
+deterministic policy would otherwise repeat an identical failing grasp on an unchanged scene
+until the episode is truncated, and with the memory cleared by every success it came back to
+it after each (7 failures on one object of a validation shapes scene). With ``centre`` the
 greedy grasp is moved along its closing axis onto the middle of what the fingers would close
 on (`agents.centring`), with θ kept and the patch and Q taken at the moved pixel.
 
@@ -21,7 +21,10 @@ grasp, which the full system treats as a grasp that would fail (it pushes).
 
 With ``align`` (greedy decisions only) θ is turned onto the faces of the block at the pixel
 (`agents.face_align`); where no face-aligned yaw there is clear, the top ALIGN_SEARCH pixels are
-searched for one. A failed grasp's yaw is not tried again near it (RETRY_PX) or anywhere on
+searched for one. With ``partial_faces`` a top that is not a whole rectangle (partly covered)
+still turns θ onto the directions of its bounding rectangle (`face_align.partial_directions`),
+but such a grasp is never ``aligned``, so the gate's trust in aligned grasps does not reach it.
+A failed grasp's yaw is not tried again near it (RETRY_PX) or anywhere on
 the same top surface: the next grasp on that block closes across its other pair of faces, or,
 with none left, is marked not clear. With ``jaw_check`` an aligned grasp with a neighbour
 standing across the jaw (`agents.jaw`) does not count as clear either: the search goes on, and
@@ -52,6 +55,7 @@ from pushgrasp.agents.face_align import (
     face_directions,
     is_face_aligned,
     near_limit_faces,
+    partial_directions,
     top_surface,
 )
 from pushgrasp.agents.jaw import neighbour_in_jaw
@@ -132,6 +136,7 @@ class DualBranchGraspPolicy:
                  angle_noise: float = 0.0, avoid_failed: bool = True, avoid_radius: int = 2,
                  mask_table: bool = True, centre: bool = True, clearance: bool = True,
                  align: bool = True, jaw_check: bool = True, explore_clearance: bool = False,
+                 partial_faces: bool = True, local_forget: bool = True,
                  sim: SimConfig | None = None,
                  name: str | None = None, runtime: str = "torch"):
         from pushgrasp.weights import load_weights
@@ -151,6 +156,8 @@ class DualBranchGraspPolicy:
         self.clearance = clearance
         self.align = align
         self.jaw_check = jaw_check
+        self.partial_faces = partial_faces
+        self.local_forget = local_forget
         self.explore_clearance = explore_clearance
         if name:
             self.name = name
@@ -319,7 +326,10 @@ class DualBranchGraspPolicy:
         near = self._near(hm, pixel)
         if near is not None:
             return aligned_yaws(near, theta, self.cfg, near=True)
-        return aligned_yaws(self._faces(hm, pixel), theta, self.cfg)
+        dirs = self._faces(hm, pixel)
+        if dirs is None and self.partial_faces:
+            dirs = partial_directions(hm, pixel, self.cfg)
+        return aligned_yaws(dirs, theta, self.cfg)
 
     def _faces(self, hm, pixel):
         """face_directions at pixel of the heightmap decided on, once per pixel (the
@@ -459,6 +469,11 @@ class DualBranchGraspPolicy:
         p = np.array(np.unravel_index(best, hm.shape), dtype=np.int64)
         return p, robust[:, p[0], p[1]]
 
+    def view_for_memory(self, heightmap, explore: bool):
+        """The heightmap observe() forgets failures by (the greedy agent's local rule), or None
+        (every failure forgotten at a success: exploration, or local_forget off)."""
+        return None if explore or not self.local_forget else np.asarray(heightmap)
+
     def observe(self, info: dict, heightmap=None) -> None:
         """Update the failed-grasp memory from the info of the step just taken; with the
         heightmap it produced (greedy decisions), a success forgets only the failures around
@@ -475,7 +490,7 @@ class DualBranchGraspPolicy:
     def act(self, obs: dict, info: dict, explore: bool = False) -> dict:
         if not isinstance(obs, dict) or "heightmap" not in obs:
             raise ValueError("observation must be a dict with a 'heightmap' array")
-        self.observe(info or {}, None if explore else np.asarray(obs["heightmap"]))
+        self.observe(info or {}, self.view_for_memory(obs["heightmap"], explore))
         d = self.decide(obs["heightmap"], explore=explore)
         self.last_decision = d.summary()
         self.last_full_decision = d

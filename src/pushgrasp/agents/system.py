@@ -266,7 +266,7 @@ class FullSystemPolicy:
             raise ValueError("observation must be a dict with a 'heightmap' array")
         info = info or {}
         hm = obs["heightmap"]
-        view = None if explore else np.asarray(hm)
+        view = self.grasp.view_for_memory(hm, explore)
         self.grasp.observe(info, view)
         if info.get("primitive") == 1 and self._before_push is not None:
             moved = np.abs(np.asarray(hm) - self._before_push) > CHANGE_HEIGHT

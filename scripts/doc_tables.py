@@ -1,0 +1,119 @@
+"""Write the measured tables into the docs, from results/ (after scripts/reproduce.sh).
+
+    python scripts/doc_tables.py          # rewrites them in docs/results.md and docs/objects.md
+
+- docs/results.md: each "Table 1, SUITE" section's table, its caption and paired differences,
+  are results/table-SUITE/table.md as `pushgrasp table` wrote it.
+- docs/objects.md: the box-trained weights' summary on the object suites, and the pushes each
+  VPG case needed (episode i of the vpg-cases suite plays case i mod 11).
+- docs/robots.md: the camera robustness table, from results/robustness/ (the exact rows of
+  `full` are Table 1's).
+
+The prose around the tables is written by hand; `python scripts/targets.py` gives the targets.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BOX_SUITES = ("tight", "packed", "pile", "dense", "challenging")
+OBJECT_SUITES = ("shapes", "vpg-cases", "novel-heldout")
+OBJECT_ROWS = (("full-0.7", None), ("full-0.7-first", "Full System τ=0.7, paper's gate"),
+               ("grasp", None), ("vpg", None), ("vpg-grasp-only", None))
+CASES = 11
+OBJECTS_HEADER = "| suite (episodes) | row | completion % | GS % | AE % | pushes / episode |"
+CASES_HEADER = "| case | full τ=0.7 | paper's gate | VPG | cleared (full / VPG, of 3) |"
+CAMERA_HEADER = ("| suite | agent | camera | completion | grasp success | action efficiency | "
+                 "pushes / ep | lost / ep |")
+CAMERA_AGENTS = (("full", "full (exact map)"), ("full-camera", "full-camera (noisy camera)"))
+CAMERAS = ("exact", "projected", "projected-noisy")
+
+
+def _rows(results: Path, suite: str) -> tuple[int, dict]:
+    table = json.loads((results / f"table-{suite}" / "table.json").read_text())
+    return table["episodes"], {row["key"]: row for row in table["rows"]}
+
+
+def results_sections(text: str, results: Path) -> str:
+    """docs/results.md with every box suite's Table 1 block replaced by its table.md."""
+    for suite in BOX_SUITES:
+        block = (results / f"table-{suite}" / "table.md").read_text().strip()
+        pattern = re.compile(rf"^Table 1 — suite `{re.escape(suite)}`,.*?(?=\n!\[Table 1)",
+                             re.S | re.M)
+        if not pattern.search(text):
+            raise SystemExit(f"docs/results.md: no Table 1 block for suite {suite}")
+        match = pattern.search(text)
+        text = text[:match.start()] + block + "\n" + text[match.end():]
+    return text
+
+
+def _pm(row, key) -> str:
+    return f"{100 * row[key]:.1f} ± {100 * row[key + '_ci95']:.1f}"
+
+
+def objects_summary(results: Path) -> str:
+    lines = [OBJECTS_HEADER, "|---|---|---|---|---|---|"]
+    for suite in OBJECT_SUITES:
+        episodes, rows = _rows(results, suite)
+        for i, (key, label) in enumerate(OBJECT_ROWS):
+            row = rows[key]
+            name = f"{suite} ({episodes})" if i == 0 else ""
+            lines.append(f"| {name} | {label or row['label']} | {100 * row['completion']:.1f} | "
+                         f"{_pm(row, 'grasp_success')} | {_pm(row, 'action_efficiency')} | "
+                         f"{row['mean_pushes']:.1f} |")
+    return "\n".join(lines)
+
+
+def case_pushes(results: Path) -> str:
+    _, rows = _rows(results, "vpg-cases")
+    lines = [CASES_HEADER, "|---|---|---|---|---|"]
+    per = {key: rows[key]["per_episode"] for key in ("full-0.7", "full-0.7-first", "vpg")}
+    for case in range(CASES):
+        eps = {k: v[case::CASES] for k, v in per.items()}
+        mean = {k: sum(e["pushes"] for e in v) / len(v) for k, v in eps.items()}
+        cleared = {k: sum(bool(e["cleared"]) for e in v) for k, v in eps.items()}
+        lines.append(f"| vpg_case_{case:02d} | {mean['full-0.7']:g} | {mean['full-0.7-first']:g}"
+                     f" | {mean['vpg']:g} | {cleared['full-0.7']} / {cleared['vpg']} |")
+    return "\n".join(lines)
+
+
+def camera_rows(results: Path) -> str:
+    lines = [CAMERA_HEADER, "|---|---|---|---|---|---|---|---|"]
+    for suite in ("packed", "pile"):
+        for agent, label in CAMERA_AGENTS:
+            for camera in CAMERAS:
+                if agent == "full" and camera == "exact":
+                    row, camera = _rows(results, suite)[1]["full-0.7"], "exact (Table 1)"
+                else:
+                    path = results / "robustness" / f"{agent}-{suite}-{camera}.json"
+                    row = json.loads(path.read_text())
+                lines.append(f"| {suite} | {label} | {camera} | {100 * row['completion']:.0f}% | "
+                             f"{_pm(row, 'grasp_success')}% | {_pm(row, 'action_efficiency')}% | "
+                             f"{row['mean_pushes']:.2f} | {row['mean_lost']:.2f} |")
+    return "\n".join(lines)
+
+
+def replace_table(text: str, header: str, table: str) -> str:
+    """text with the first markdown table that starts with `header` replaced by `table`."""
+    start = text.index(header)
+    end = text.find("\n\n", start)
+    return text[:start] + table + text[end if end >= 0 else len(text):]
+
+
+def main(argv: list[str]) -> None:
+    results = Path(argv[0]) if argv else ROOT / "results"
+    doc = ROOT / "docs" / "results.md"
+    doc.write_text(results_sections(doc.read_text(), results))
+    doc = ROOT / "docs" / "objects.md"
+    text = replace_table(doc.read_text(), OBJECTS_HEADER, objects_summary(results))
+    doc.write_text(replace_table(text, CASES_HEADER, case_pushes(results)))
+    doc = ROOT / "docs" / "robots.md"
+    doc.write_text(replace_table(doc.read_text(), CAMERA_HEADER, camera_rows(results)))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
