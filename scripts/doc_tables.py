@@ -4,8 +4,9 @@
 
 - docs/results.md: each "Table 1, SUITE" section's table, its caption and paired differences,
   are results/table-SUITE/table.md as `pushgrasp table` wrote it.
-- docs/objects.md: the box-trained weights' summary on the object suites, and the pushes each
-  VPG case needed (episode i of the vpg-cases suite plays case i mod 11).
+- docs/objects.md: the box-trained weights' summary on the object suites, the same beside the
+  agents trained with objects (once their VPG rows are in the tables), and the pushes each VPG
+  case needed (episode i of the vpg-cases suite plays case i mod 11).
 - docs/robots.md: the camera robustness table, from results/robustness/ (the exact rows of
   `full` are Table 1's).
 
@@ -24,6 +25,11 @@ BOX_SUITES = ("tight", "packed", "pile", "dense", "challenging")
 OBJECT_SUITES = ("shapes", "vpg-cases", "novel-heldout")
 OBJECT_ROWS = (("full-0.7", None), ("full-0.7-first", "Full System τ=0.7, paper's gate"),
                ("grasp", None), ("vpg", None), ("vpg-grasp-only", None))
+RETRAINED_ROWS = tuple((k, None) for k in (
+    "full-0.7", "full-objects-0.7", "grasp", "grasp-objects", "vpg", "vpg-objects",
+    "vpg-grasp-only", "vpg-grasp-only-objects"))
+"""The rows of docs/objects.md's second summary: each box-trained agent beside its run-v7obj
+twin, trained with objects."""
 CASES = 11
 OBJECTS_HEADER = "| suite (episodes) | row | completion % | GS % | AE % | pushes / episode |"
 CASES_HEADER = "| case | full τ=0.7 | paper's gate | VPG | cleared (full / VPG, of 3) |"
@@ -55,11 +61,11 @@ def _pm(row, key) -> str:
     return f"{100 * row[key]:.1f} ± {100 * row[key + '_ci95']:.1f}"
 
 
-def objects_summary(results: Path) -> str:
+def objects_summary(results: Path, which=OBJECT_ROWS) -> str:
     lines = [OBJECTS_HEADER, "|---|---|---|---|---|---|"]
     for suite in OBJECT_SUITES:
         episodes, rows = _rows(results, suite)
-        for i, (key, label) in enumerate(OBJECT_ROWS):
+        for i, (key, label) in enumerate(which):
             row = rows[key]
             name = f"{suite} ({episodes})" if i == 0 else ""
             lines.append(f"| {name} | {label or row['label']} | {100 * row['completion']:.1f} | "
@@ -97,9 +103,12 @@ def camera_rows(results: Path) -> str:
     return "\n".join(lines)
 
 
-def replace_table(text: str, header: str, table: str) -> str:
-    """text with the first markdown table that starts with `header` replaced by `table`."""
-    start = text.index(header)
+def replace_table(text: str, header: str, table: str, occurrence: int = 0) -> str:
+    """text with the markdown table that starts with `header` (the first, or the given
+    occurrence) replaced by `table`."""
+    start = -1
+    for _ in range(occurrence + 1):
+        start = text.index(header, start + 1)
     end = text.find("\n\n", start)
     return text[:start] + table + text[end if end >= 0 else len(text):]
 
@@ -110,6 +119,8 @@ def main(argv: list[str]) -> None:
     doc.write_text(results_sections(doc.read_text(), results))
     doc = ROOT / "docs" / "objects.md"
     text = replace_table(doc.read_text(), OBJECTS_HEADER, objects_summary(results))
+    if "vpg-objects" in _rows(results, "shapes")[1]:
+        text = replace_table(text, OBJECTS_HEADER, objects_summary(results, RETRAINED_ROWS), 1)
     doc.write_text(replace_table(text, CASES_HEADER, case_pushes(results)))
     doc = ROOT / "docs" / "robots.md"
     doc.write_text(replace_table(doc.read_text(), CAMERA_HEADER, camera_rows(results)))

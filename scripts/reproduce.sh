@@ -28,7 +28,7 @@ done
   --out results/table-challenging --cards --resume
 # The object suites (docs/objects.md; shipped box-trained weights): 10 shapes and 10 held-out
 # novel episodes, 3 per VPG case (33).
-OBJ_ROWS=full-0.7,full-0.7-first,grasp,vpg,vpg-grasp-only,grasp-objects,full-objects-0.7
+OBJ_ROWS=full-0.7,full-0.7-first,grasp,vpg,vpg-grasp-only,grasp-objects,full-objects-0.7,vpg-objects,vpg-grasp-only-objects
 for suite in shapes novel-heldout; do
   "$PG" table --suite "$suite" --episodes "${OBJECT_EPISODES:-10}" --rows "$OBJ_ROWS" \
     --workers "$W" --out "results/table-$suite" --resume
