@@ -7,8 +7,13 @@
 - docs/objects.md: the box-trained weights' summary on the object suites, the same beside the
   agents trained with objects (once their VPG rows are in the tables), and the pushes each VPG
   case needed (episode i of the vpg-cases suite plays case i mod 11).
+- docs/results.md: the physics robustness table (results/physics/table.md) and the τ sweeps
+  on piles and packed clusters (results/sweep-SUITE/sweep.md), in that order.
 - docs/robots.md: the camera robustness table, from results/robustness/ (the exact rows of
   `full` are Table 1's).
+
+- README.md: the summary tables (scripts/summary_tables.py), from the pile table up to "Where
+  the targets stand".
 
 The prose around the tables is written by hand; `python scripts/targets.py` gives the targets.
 """
@@ -35,6 +40,8 @@ OBJECTS_HEADER = "| suite (episodes) | row | completion % | GS % | AE % | pushes
 CASES_HEADER = "| case | full τ=0.7 | paper's gate | VPG | cleared (full / VPG, of 3) |"
 CAMERA_HEADER = ("| suite | agent | camera | completion | grasp success | action efficiency | "
                  "pushes / ep | lost / ep |")
+PHYSICS_HEADER = "| suite | policy | μ 0.5 |"
+SWEEP_HEADER = "| τ | completion | grasp success | action efficiency | pushes / episode |"
 CAMERA_AGENTS = (("full", "full (exact map)"), ("full-camera", "full-camera (noisy camera)"))
 CAMERAS = ("exact", "projected", "projected-noisy")
 
@@ -103,6 +110,14 @@ def camera_rows(results: Path) -> str:
     return "\n".join(lines)
 
 
+def markdown_table(path: Path) -> str:
+    """The first markdown table of a file (its consecutive lines that start with '|')."""
+    lines = path.read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("|"))
+    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
+    return "\n".join(lines[start:end])
+
+
 def replace_table(text: str, header: str, table: str, occurrence: int = 0) -> str:
     """text with the markdown table that starts with `header` (the first, or the given
     occurrence) replaced by `table`."""
@@ -113,10 +128,27 @@ def replace_table(text: str, header: str, table: str, occurrence: int = 0) -> st
     return text[:start] + table + text[end if end >= 0 else len(text):]
 
 
+def readme_summary(text: str, results: Path) -> str:
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from summary_tables import SUITES, suite_table
+
+    start = text.index("**pile** (")
+    end = text.index("Where the targets stand")
+    tables = "\n\n".join(suite_table(results, s) for s in SUITES)
+    return text[:start] + tables + "\n\n" + text[end:]
+
+
 def main(argv: list[str]) -> None:
     results = Path(argv[0]) if argv else ROOT / "results"
+    readme = ROOT / "README.md"
+    readme.write_text(readme_summary(readme.read_text(), results))
     doc = ROOT / "docs" / "results.md"
-    doc.write_text(results_sections(doc.read_text(), results))
+    text = results_sections(doc.read_text(), results)
+    text = replace_table(text, PHYSICS_HEADER, markdown_table(results / "physics" / "table.md"))
+    for i, suite in enumerate(("pile", "packed")):
+        text = replace_table(text, SWEEP_HEADER,
+                             markdown_table(results / f"sweep-{suite}" / "sweep.md"), i)
+    doc.write_text(text)
     doc = ROOT / "docs" / "objects.md"
     text = replace_table(doc.read_text(), OBJECTS_HEADER, objects_summary(results))
     if "vpg-objects" in _rows(results, "shapes")[1]:
