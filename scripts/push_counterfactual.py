@@ -1,0 +1,63 @@
+"""At every push of the full system: would the grasp it proposed have held?
+
+    python scripts/push_counterfactual.py FAMILY SEED EPISODES [key=value ...]
+
+Plays the episodes with the full system (key=value: simulator overrides, as `--sim` takes
+them); at each push, the proposed grasp is made instead on a copy of the simulator. Prints
+each episode's actions (G+ / G− grasps; Pb / Pl pushes made because no grasp was clear or
+because Q < τ, each followed by + or − for whether the proposed grasp would have held) and the
+counts, and writes (reason, Q, held) of every push to runs/cf-FAMILY-SEED.json.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import sys
+from collections import Counter
+
+from pushgrasp.agents import make_action, make_policy
+from pushgrasp.config import SimConfig
+from pushgrasp.env import make_family_env
+from pushgrasp.overrides import apply
+
+
+def play(env, policy, seed: int, stats: Counter, pushes: list) -> str:
+    """One episode; the action line, with the counterfactual of every push."""
+    policy.reset(seed)
+    obs, info = env.reset(seed=seed)
+    done, line = not info["blocks"]["ids"].size, []
+    while not done:
+        action = policy.act(obs, info)
+        d = policy.last_decision
+        if int(action["primitive"]) == 1:
+            trial = copy.deepcopy(env)
+            held = bool(trial.step(make_action(0, d["pixel"], d["theta"]))[4]["grasp_success"])
+            why = "b" if d.get("clear") is False else "l"
+            stats[why + ("+" if held else "-")] += 1
+            pushes.append((why, round(float(d["q"]), 2), held))
+            line.append(f"P{why}{'+' if held else '-'}")
+        obs, _, terminated, truncated, info = env.step(action)
+        if int(action["primitive"]) == 0:
+            line.append("G+" if info["grasp_success"] else "G-")
+        done = terminated or truncated
+    return " ".join(line)
+
+
+def main(argv: list[str]) -> None:
+    family, seed0, n = argv[0], int(argv[1]), int(argv[2])
+    sim = apply(SimConfig(), argv[3:], "--sim") if argv[3:] else SimConfig()
+    env = make_family_env(family, sim=sim)
+    policy = make_policy("full", sim=env.sim_cfg)
+    stats, pushes = Counter(), []
+    for seed in range(seed0, seed0 + n):
+        print(seed, play(env, policy, seed, stats, pushes), flush=True)
+    print(dict(stats))
+    os.makedirs("runs", exist_ok=True)
+    with open(f"runs/cf-{family}-{seed0}.json", "w") as f:
+        json.dump(pushes, f)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
