@@ -57,9 +57,9 @@ def results_sections(text: str, results: Path) -> str:
         block = (results / f"table-{suite}" / "table.md").read_text().strip()
         pattern = re.compile(rf"^Table 1 — suite `{re.escape(suite)}`,.*?(?=\n!\[Table 1)",
                              re.S | re.M)
-        if not pattern.search(text):
-            raise SystemExit(f"docs/results.md: no Table 1 block for suite {suite}")
         match = pattern.search(text)
+        if match is None:
+            raise SystemExit(f"docs/results.md: no Table 1 block for suite {suite}")
         text = text[:match.start()] + block + "\n" + text[match.end():]
     return text
 

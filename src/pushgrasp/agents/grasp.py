@@ -49,13 +49,13 @@ from pushgrasp.agents import clearance
 from pushgrasp.agents.base import make_action
 from pushgrasp.agents.centring import centre_grasp
 from pushgrasp.agents.face_align import (
+    PARTIAL_RECTANGULARITY,
     WHOLE_WINDOW_PX,
     aligned_yaws,
     centred_on_surface,
-    face_directions,
     is_face_aligned,
     near_limit_faces,
-    partial_directions,
+    surface_directions,
     top_surface,
 )
 from pushgrasp.agents.jaw import neighbour_in_jaw
@@ -326,19 +326,27 @@ class DualBranchGraspPolicy:
         near = self._near(hm, pixel)
         if near is not None:
             return aligned_yaws(near, theta, self.cfg, near=True)
-        dirs = self._faces(hm, pixel)
-        if dirs is None and self.partial_faces:
-            dirs = partial_directions(hm, pixel, self.cfg)
-        return aligned_yaws(dirs, theta, self.cfg)
+        whole, partial = self._directions(hm, pixel)
+        return aligned_yaws(whole if whole is not None else partial, theta, self.cfg)
 
     def _faces(self, hm, pixel):
-        """face_directions at pixel of the heightmap decided on, once per pixel (the
-        alignment search, the aligned flag and the best response ask again)."""
-        faces = self._memo.setdefault("faces", {})
+        """face_directions at pixel of the heightmap decided on (the aligned flag)."""
+        return self._directions(hm, pixel)[0]
+
+    def _directions(self, hm, pixel):
+        """(face_directions, face_align.partial_directions where those are None and
+        partial_faces is on, else None) at pixel of the heightmap decided on, from one top
+        surface, once per pixel (the alignment search, the aligned flag and the best response
+        ask again)."""
+        memo = self._memo.setdefault("faces", {})
         key = (int(pixel[0]), int(pixel[1]))
-        if key not in faces:
-            faces[key] = face_directions(hm, pixel, self.cfg)
-        return faces[key]
+        if key not in memo:
+            pts = top_surface(hm, key)
+            whole = surface_directions(pts, self.cfg)
+            partial = (surface_directions(pts, self.cfg, PARTIAL_RECTANGULARITY)
+                       if whole is None and self.partial_faces else None)
+            memo[key] = (whole, partial)
+        return memo[key]
 
     def _code_at(self, pixel, patch_norm) -> np.ndarray:
         """The angle actor's code at pixel of the heightmap decided on (once per pixel: the
