@@ -1,12 +1,16 @@
 """At every push of the full system: would the grasp it proposed have held?
 
-    python scripts/push_counterfactual.py FAMILY SEED EPISODES [key=value ...]
+    python scripts/push_counterfactual.py FAMILY SEED EPISODES [--oracle-gate] [key=value ...]
 
 Plays the episodes with the full system (key=value: simulator overrides, as `--sim` takes
 them); at each push, the proposed grasp is made instead on a copy of the simulator. Prints
 each episode's actions (G+ / G− grasps; Pb / Pl pushes made because no grasp was clear or
 because Q < τ, each followed by + or − for whether the proposed grasp would have held) and the
 counts, and writes (reason, Q, held) of every push to runs/cf-FAMILY-SEED.json.
+
+With --oracle-gate, a push whose proposed grasp would have held is replaced by that grasp (a
+gate that never pushes needlessly, which no heightmap can give): the action efficiency it
+reaches bounds what any better gate could gain with the same grasp and push agents.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from pushgrasp.env import make_family_env
 from pushgrasp.overrides import apply
 
 
-def play(env, policy, seed: int, stats: Counter, pushes: list) -> str:
+def play(env, policy, seed: int, stats: Counter, pushes: list, oracle_gate: bool = False) -> str:
     """One episode; the action line, with the counterfactual of every push."""
     policy.reset(seed)
     obs, info = env.reset(seed=seed)
@@ -37,7 +41,11 @@ def play(env, policy, seed: int, stats: Counter, pushes: list) -> str:
             why = "b" if d.get("clear") is False else "l"
             stats[why + ("+" if held else "-")] += 1
             pushes.append((why, round(float(d["q"]), 2), held))
-            line.append(f"P{why}{'+' if held else '-'}")
+            if oracle_gate and held:
+                action = make_action(0, d["pixel"], d["theta"])
+                policy._pushes_in_row = 0
+            else:
+                line.append(f"P{why}{'+' if held else '-'}")
         obs, _, terminated, truncated, info = env.step(action)
         if int(action["primitive"]) == 0:
             line.append("G+" if info["grasp_success"] else "G-")
@@ -46,16 +54,23 @@ def play(env, policy, seed: int, stats: Counter, pushes: list) -> str:
 
 
 def main(argv: list[str]) -> None:
+    oracle_gate = "--oracle-gate" in argv
+    argv = [a for a in argv if a != "--oracle-gate"]
     family, seed0, n = argv[0], int(argv[1]), int(argv[2])
     sim = apply(SimConfig(), argv[3:], "--sim") if argv[3:] else SimConfig()
     env = make_family_env(family, sim=sim)
     policy = make_policy("full", sim=env.sim_cfg)
-    stats, pushes = Counter(), []
+    stats, pushes, efficiency = Counter(), [], []
     for seed in range(seed0, seed0 + n):
-        print(seed, play(env, policy, seed, stats, pushes), flush=True)
+        line = play(env, policy, seed, stats, pushes, oracle_gate)
+        actions = line.split()
+        efficiency.append(actions.count("G+") / max(len(actions), 1))
+        print(seed, line, flush=True)
     print(dict(stats))
+    print(f"mean action efficiency {100 * sum(efficiency) / len(efficiency):.1f}%")
     os.makedirs("runs", exist_ok=True)
-    with open(f"runs/cf-{family}-{seed0}.json", "w") as f:
+    tag = "-oracle-gate" if oracle_gate else ""
+    with open(f"runs/cf-{family}-{seed0}{tag}.json", "w") as f:
         json.dump(pushes, f)
 
 

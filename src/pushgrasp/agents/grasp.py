@@ -29,7 +29,9 @@ the same top surface: the next grasp on that block closes across its other pair 
 with none left, is marked not clear. With ``jaw_check`` an aligned grasp with a neighbour
 standing across the jaw (`agents.jaw`) does not count as clear either: the search goes on, and
 where no pixel has a clear aligned grasp without one, the first such grasp is kept, marked not
-clear (the grasp agent alone makes it; the full system pushes). A block that fits the opening
+clear (the grasp agent alone makes it; the full system pushes). With ``clean_jaw`` the search
+also goes on past a grasp with only a corner of another object in its jaw, which is kept (clear)
+where no searched pixel has one with nothing else in the jaw. A block that fits the opening
 but not with the clearance margin (`face_align.near_limit_faces`) is closed across its faces,
 centred on its top surface, and counts as clear until that yaw fails on it.
 
@@ -58,7 +60,7 @@ from pushgrasp.agents.face_align import (
     surface_directions,
     top_surface,
 )
-from pushgrasp.agents.jaw import neighbour_in_jaw
+from pushgrasp.agents.jaw import anything_in_jaw, neighbour_in_jaw
 from pushgrasp.agents.memory import FailureMemory, avoid_all
 from pushgrasp.config import CHANGED_PIXELS, OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import decode_grasp_angle, encode_grasp_angle, wrap_half_turn, zero_pad
@@ -73,6 +75,9 @@ ALIGN_SEARCH = 128
 a third of the grasp agent's failures on validation piles at μ = 0.5 (seeds 900 000+, 20
 episodes) closed more than 27° off the faces because none of them had one; 128 raised its grasp
 success from 95.2% to 97.5% there, and 512 gave the same."""
+ALONE, PARTLY, CROWDED = 2, 1, 0
+"""Grades of an aligned grasp's jaw (_aligned_grasp): nothing else in it, part of another
+object (a corner poking in), a neighbour across its whole width."""
 SEARCH_CHUNK = 8
 """Of those, the first this many are checked alone first (most searches end there)."""
 RETRY_PX = 6
@@ -136,7 +141,7 @@ class DualBranchGraspPolicy:
                  angle_noise: float = 0.0, avoid_failed: bool = True, avoid_radius: int = 2,
                  mask_table: bool = True, centre: bool = True, clearance: bool = True,
                  align: bool = True, jaw_check: bool = True, explore_clearance: bool = False,
-                 partial_faces: bool = True, local_forget: bool = True,
+                 partial_faces: bool = True, local_forget: bool = True, clean_jaw: bool = True,
                  sim: SimConfig | None = None,
                  name: str | None = None, runtime: str = "torch"):
         from pushgrasp.weights import load_weights
@@ -158,6 +163,7 @@ class DualBranchGraspPolicy:
         self.jaw_check = jaw_check
         self.partial_faces = partial_faces
         self.local_forget = local_forget
+        self.clean_jaw = clean_jaw
         self.explore_clearance = explore_clearance
         if name:
             self.name = name
@@ -391,32 +397,45 @@ class DualBranchGraspPolicy:
             return self._on_surface(hm, failed, p)
 
         def at(p, th):
-            """(the first aligned yaw at p that fits and was not failed there, True) if the jaw
-            has no neighbour across it at that yaw; else (the first such yaw, False), or (None,
-            False)."""
+            """(yaw, grade) of the first aligned yaw at p that fits and was not failed there:
+            grade ALONE if nothing else stands in the jaw at it (with clean_jaw, not even a
+            corner: `agents.jaw.anything_in_jaw`), PARTLY if only part of another object does,
+            CROWDED if a neighbour stands across the jaw at every such yaw; (None, CROWDED)
+            where there is none."""
             yaws = self._yaws(hm, p, th)
             ok = [y for y in yaws if fits(p, y) and self._untried(p, y, same_block)]
             if not (clear and self.jaw_check):
-                return (ok[0], True) if ok else (None, False)
-            alone = next((y for y in ok if not neighbour_in_jaw(hm, p, y, self.cfg)), None)
-            return (alone, True) if alone is not None else ((ok[0], False) if ok else (None, False))
+                return (ok[0], ALONE) if ok else (None, CROWDED)
+            alone = [y for y in ok if not neighbour_in_jaw(hm, p, y, self.cfg)]
+            if not alone:
+                return (ok[0], CROWDED) if ok else (None, CROWDED)
+            if not self.clean_jaw:
+                return alone[0], ALONE
+            clean = next((y for y in alone if not anything_in_jaw(hm, p, y, self.cfg)), None)
+            return (clean, ALONE) if clean is not None else (alone[0], PARTLY)
 
         if not clear and self.clearance and self._near(hm, pixel) is not None:
             return self._near_limit_grasp(hm, pixel, theta, code, same_block)
-        yaw, alone = at(pixel, theta)
-        if alone or not clear:
+        yaw, grade = at(pixel, theta)
+        if grade == ALONE or not clear:
             if yaw is None:
                 yaw = self._fallback_yaw(pixel, theta, self._yaws(hm, pixel, theta), same_block)
             return pixel, yaw, code if yaw == theta else encode_grasp_angle(yaw), clear
-        crowded = (pixel, yaw) if yaw is not None else None
+        partly = (pixel, yaw) if grade == PARTLY else None
+        crowded = (pixel, yaw) if yaw is not None and grade == CROWDED else None
         for r, c in zip(*np.divmod(_ranked(scores, mask, ALIGN_SEARCH), hm.shape[1])):
             p = np.array([r, c], dtype=np.int64)
             th = float(decode_grasp_angle(self._code_at(p, patches(p)[1])))
-            y, alone = at(p, th)
-            if alone:
+            y, grade = at(p, th)
+            if grade == ALONE:
                 return p, y, encode_grasp_angle(y), True
+            if grade == PARTLY and partly is None:
+                partly = (p, y)
             if crowded is None and y is not None:
                 crowded = (p, y)
+        if partly is not None:  # only a corner in the jaw: the closing finger may push it aside
+            p, y = partly
+            return p, y, code if (p is pixel and y == theta) else encode_grasp_angle(y), True
         if crowded is not None:  # fingers clear, but another object in the jaw: it would slip
             p, y = crowded
             return p, y, code if (p is pixel and y == theta) else encode_grasp_angle(y), False

@@ -15,6 +15,13 @@ fingertips and off that surface: a flush neighbour whose top is a step higher or
 beyond a gap. A corner that pokes into part of the jaw is not counted: the closing finger pushes
 it aside. Two flush blocks of the same height read as one surface (the heightmap cannot tell).
 
+Such a corner is still a risk, so the grasp agent (with ``clean_jaw``) prefers a grasp whose
+jaw holds nothing else at all (:func:`anything_in_jaw`) and keeps one with a corner in it only
+where none of the pixels it searches has such a grasp. On the full system's grasps over 20
+validation scenes each (seeds 900 000+; docs/results.md, "Nothing else in the jaw"), a corner in
+the jaw came with 6 of 9 failures and 5 of 319 successes on packed scenes at μ = 1.5, and with
+16 of 24 failures and 77 of 239 successes on shapes.
+
 Measured on validation scenes (seeds 900 000+, 20 each, the full system without this check):
 on packed scenes at μ = 1.5, 15 of 347 grasps had such a neighbour and all 15 failed, while
 grasps with any other object in part of the jaw held 6 times in 29; on piles 14 of 512 had one
@@ -86,11 +93,22 @@ def own_surface(h: np.ndarray, above: np.ndarray) -> np.ndarray:
         mine = grown
 
 
-def neighbour_in_jaw(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool:
-    """Whether another object stands above the fingertips across the whole jaw width somewhere
-    between the open fingers of the grasp (pixel, θ)."""
+def others_in_jaw(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> np.ndarray:
+    """(S, T) bool: the jaw's samples (rows along the closing axis) above the fingertips of the
+    grasp (pixel, θ) and off the surface under its pixel: another object."""
     h = jaw_heights(heightmap, pixel, theta, cfg)
     tip = float(tip_heights(np.asarray(heightmap)[int(pixel[0]), int(pixel[1])], cfg))
     above = h > tip + TIP_CLEARANCE
-    other = above & ~own_surface(h, above)
-    return bool(other.all(axis=1).any())
+    return above & ~own_surface(h, above)
+
+
+def neighbour_in_jaw(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool:
+    """Whether another object stands above the fingertips across the whole jaw width somewhere
+    between the open fingers of the grasp (pixel, θ)."""
+    return bool(others_in_jaw(heightmap, pixel, theta, cfg).all(axis=1).any())
+
+
+def anything_in_jaw(heightmap: np.ndarray, pixel, theta: float, cfg: SimConfig) -> bool:
+    """Whether any part of another object stands above the fingertips between the open fingers
+    of the grasp (pixel, θ): a corner poking into the jaw counts too."""
+    return bool(others_in_jaw(heightmap, pixel, theta, cfg).any())
