@@ -1,13 +1,13 @@
 """What stood in the jaw of each grasp the full system made, against whether it held.
 
-    python scripts/jaw_features.py FAMILY SEED EPISODES [--no-clean-jaw] [key=value ...]
+    python scripts/jaw_features.py FAMILY SEED EPISODES [--clean-jaw] [key=value ...]
 
 Plays the episodes with the full system (key=value: simulator overrides, as `--sim` takes
 them). For every grasp it marks whether part of another object stood above the fingertips in
 the jaw (`agents.jaw.anything_in_jaw`) and whether a neighbour stood across it
 (`agents.jaw.neighbour_in_jaw`), then prints the counts of held and failed grasps for each and
-writes the per-grasp rows to runs/jaw-FAMILY-SEED.json. --no-clean-jaw plays the grasp agent
-without its preference for a jaw with nothing else in it (the version that measured it).
+writes the per-grasp rows to runs/jaw-FAMILY-SEED.json. --clean-jaw plays the grasp agent with
+its option clean_jaw (prefer a grasp with nothing else in the jaw; off by default).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from pushgrasp.overrides import apply
 
 
 def grasps(env, policy, seed: int) -> list[dict]:
-    """One episode: (seed, step, held, aligned, corner, neighbour) of each grasp."""
+    """One episode: (seed, step, held, corner, neighbour) of each grasp."""
     policy.reset(seed)
     obs, info = env.reset(seed=seed)
     rows, step, done = [], 0, not info["blocks"]["ids"].size
@@ -38,7 +38,6 @@ def grasps(env, policy, seed: int) -> list[dict]:
         if int(action["primitive"]) == 0:
             p, th = np.asarray(d["pixel"]), float(d["theta"])
             rows.append({"seed": seed, "step": step, "held": bool(info["grasp_success"]),
-                         "aligned": bool(policy.grasp.last_full_decision.aligned),
                          "corner": anything_in_jaw(hm, p, th, env.sim_cfg),
                          "neighbour": neighbour_in_jaw(hm, p, th, env.sim_cfg)})
         step, done = step + 1, terminated or truncated
@@ -46,8 +45,8 @@ def grasps(env, policy, seed: int) -> list[dict]:
 
 
 def main(argv: list[str]) -> None:
-    clean_jaw = "--no-clean-jaw" not in argv
-    argv = [a for a in argv if a != "--no-clean-jaw"]
+    clean_jaw = "--clean-jaw" in argv
+    argv = [a for a in argv if a != "--clean-jaw"]
     family, seed0, n = argv[0], int(argv[1]), int(argv[2])
     sim = apply(SimConfig(), argv[3:], "--sim") if argv[3:] else SimConfig()
     env = make_family_env(family, sim=sim)

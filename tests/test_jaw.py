@@ -118,13 +118,14 @@ def test_the_jaw_flag_reaches_the_grasp_agent_and_is_refused_by_vpg():
 def test_a_corner_poking_into_the_jaw_moves_the_grasp_along_the_block_to_where_none_does():
     """A 6 cm block with a thin one 6 mm beside its left half: a grasp on that half has the
     thin block's corner in the jaw (which failed 6 of 11 times on validation packed scenes at
-    μ = 1.5); with clean_jaw the agent closes on the right half instead, and lifts the block."""
+    μ = 1.5); with clean_jaw (off by default) the agent closes on the right half instead, and
+    lifts the block."""
     scene = [([0.03, 0.015, 0.017], (0.0, 0.0)), ([0.02, 0.005, 0.012], (-0.03, 0.026))]
     env, hm, truth = _scene(scene)
     before = make_policy("grasp", sim=HIGH, clean_jaw=False).decide(hm)
     assert before.clear and anything_in_jaw(hm, before.pixel, before.theta, HIGH)
     assert not neighbour_in_jaw(hm, before.pixel, before.theta, HIGH)
-    d = make_policy("grasp", sim=HIGH).decide(hm)
+    d = make_policy("grasp", sim=HIGH, clean_jaw=True).decide(hm)
     assert d.clear and d.aligned and not anything_in_jaw(hm, d.pixel, d.theta, HIGH)
     assert d.pixel[1] > truth["pixel"][0][1]  # the right half, away from the thin block
     *_, info = env.step(make_action(0, d.pixel, d.theta))

@@ -29,9 +29,10 @@ the same top surface: the next grasp on that block closes across its other pair 
 with none left, is marked not clear. With ``jaw_check`` an aligned grasp with a neighbour
 standing across the jaw (`agents.jaw`) does not count as clear either: the search goes on, and
 where no pixel has a clear aligned grasp without one, the first such grasp is kept, marked not
-clear (the grasp agent alone makes it; the full system pushes). With ``clean_jaw`` the search
-also goes on past a grasp with only a corner of another object in its jaw, which is kept (clear)
-where no searched pixel has one with nothing else in the jaw. A block that fits the opening
+clear (the grasp agent alone makes it; the full system pushes). With ``clean_jaw`` (off by
+default: level on most validation suites, lower on novel objects) the search also goes on past a
+grasp with only a corner of another object in its jaw, which is kept (clear) where no searched
+pixel has one with nothing else in the jaw. A block that fits the opening
 but not with the clearance margin (`face_align.near_limit_faces`) is closed across its faces,
 centred on its top surface, and counts as clear until that yaw fails on it.
 
@@ -141,7 +142,7 @@ class DualBranchGraspPolicy:
                  angle_noise: float = 0.0, avoid_failed: bool = True, avoid_radius: int = 2,
                  mask_table: bool = True, centre: bool = True, clearance: bool = True,
                  align: bool = True, jaw_check: bool = True, explore_clearance: bool = False,
-                 partial_faces: bool = True, local_forget: bool = True, clean_jaw: bool = True,
+                 partial_faces: bool = True, local_forget: bool = True, clean_jaw: bool = False,
                  sim: SimConfig | None = None,
                  name: str | None = None, runtime: str = "torch"):
         from pushgrasp.weights import load_weights
@@ -397,22 +398,7 @@ class DualBranchGraspPolicy:
             return self._on_surface(hm, failed, p)
 
         def at(p, th):
-            """(yaw, grade) of the first aligned yaw at p that fits and was not failed there:
-            grade ALONE if nothing else stands in the jaw at it (with clean_jaw, not even a
-            corner: `agents.jaw.anything_in_jaw`), PARTLY if only part of another object does,
-            CROWDED if a neighbour stands across the jaw at every such yaw; (None, CROWDED)
-            where there is none."""
-            yaws = self._yaws(hm, p, th)
-            ok = [y for y in yaws if fits(p, y) and self._untried(p, y, same_block)]
-            if not (clear and self.jaw_check):
-                return (ok[0], ALONE) if ok else (None, CROWDED)
-            alone = [y for y in ok if not neighbour_in_jaw(hm, p, y, self.cfg)]
-            if not alone:
-                return (ok[0], CROWDED) if ok else (None, CROWDED)
-            if not self.clean_jaw:
-                return alone[0], ALONE
-            clean = next((y for y in alone if not anything_in_jaw(hm, p, y, self.cfg)), None)
-            return (clean, ALONE) if clean is not None else (alone[0], PARTLY)
+            return self._graded_yaw(hm, p, th, fits, same_block, clear)
 
         if not clear and self.clearance and self._near(hm, pixel) is not None:
             return self._near_limit_grasp(hm, pixel, theta, code, same_block)
@@ -442,6 +428,23 @@ class DualBranchGraspPolicy:
         if self._near(hm, pixel) is not None:
             return self._near_limit_grasp(hm, pixel, theta, code, same_block)
         return pixel, theta, code, False
+
+    def _graded_yaw(self, hm, p, th, fits, same_block, clear: bool):
+        """(yaw, grade) of the first aligned yaw at p that fits and was not failed there: grade
+        ALONE if nothing else stands in the jaw at it (with clean_jaw, not even a corner:
+        `agents.jaw.anything_in_jaw`), PARTLY if only part of another object does, CROWDED if
+        a neighbour stands across the jaw at every such yaw; (None, CROWDED) where there is
+        none. Without jaw_check (or for a proposal not clear) the first such yaw is ALONE."""
+        ok = [y for y in self._yaws(hm, p, th) if fits(p, y) and self._untried(p, y, same_block)]
+        if not (clear and self.jaw_check):
+            return (ok[0], ALONE) if ok else (None, CROWDED)
+        alone = [y for y in ok if not neighbour_in_jaw(hm, p, y, self.cfg)]
+        if not alone:
+            return (ok[0], CROWDED) if ok else (None, CROWDED)
+        if not self.clean_jaw:
+            return alone[0], ALONE
+        clean = next((y for y in alone if not anything_in_jaw(hm, p, y, self.cfg)), None)
+        return (clean, ALONE) if clean is not None else (alone[0], PARTLY)
 
     def _near_limit_grasp(self, hm, pixel, theta, code, same_block):
         """(pixel, θ, code, clear) on a block nearly as wide as the opening

@@ -15,12 +15,12 @@ fingertips and off that surface: a flush neighbour whose top is a step higher or
 beyond a gap. A corner that pokes into part of the jaw is not counted: the closing finger pushes
 it aside. Two flush blocks of the same height read as one surface (the heightmap cannot tell).
 
-Such a corner is still a risk, so the grasp agent (with ``clean_jaw``) prefers a grasp whose
-jaw holds nothing else at all (:func:`anything_in_jaw`) and keeps one with a corner in it only
-where none of the pixels it searches has such a grasp. On the full system's grasps over 20
-validation scenes each (seeds 900 000+; docs/results.md, "Nothing else in the jaw"), a corner in
-the jaw came with 6 of 9 failures and 5 of 319 successes on packed scenes at μ = 1.5, and with
-16 of 24 failures and 77 of 239 successes on shapes.
+Such a corner is still a risk: on the full system's grasps over 20 validation scenes each
+(seeds 900 000+), a corner in the jaw (:func:`anything_in_jaw`) came with 6 of 9 failures and 5
+of 319 successes on packed scenes at μ = 1.5, and with 16 of 24 failures and 77 of 239
+successes on shapes. The grasp agent's ``clean_jaw`` option prefers a grasp with nothing else
+in the jaw; it did not gain on enough validation seeds to be on by default (docs/results.md,
+"Nothing else in the jaw").
 
 Measured on validation scenes (seeds 900 000+, 20 each, the full system without this check):
 on packed scenes at μ = 1.5, 15 of 347 grasps had such a neighbour and all 15 failed, while
