@@ -61,7 +61,7 @@ from pushgrasp.agents.face_align import (
     surface_directions,
     top_surface,
 )
-from pushgrasp.agents.jaw import anything_in_jaw, neighbour_in_jaw
+from pushgrasp.agents.jaw import neighbour_in_jaw, others_in_jaw
 from pushgrasp.agents.memory import FailureMemory, avoid_all
 from pushgrasp.config import CHANGED_PIXELS, OCCUPIED_HEIGHT, PATCH_SIZE, SimConfig
 from pushgrasp.geometry import decode_grasp_angle, encode_grasp_angle, wrap_half_turn, zero_pad
@@ -438,13 +438,17 @@ class DualBranchGraspPolicy:
         ok = [y for y in self._yaws(hm, p, th) if fits(p, y) and self._untried(p, y, same_block)]
         if not (clear and self.jaw_check):
             return (ok[0], ALONE) if ok else (None, CROWDED)
-        alone = [y for y in ok if not neighbour_in_jaw(hm, p, y, self.cfg)]
-        if not alone:
-            return (ok[0], CROWDED) if ok else (None, CROWDED)
-        if not self.clean_jaw:
-            return alone[0], ALONE
-        clean = next((y for y in alone if not anything_in_jaw(hm, p, y, self.cfg)), None)
-        return (clean, ALONE) if clean is not None else (alone[0], PARTLY)
+        partly = None
+        for y in ok:  # the jaw is sampled only for the yaws needed until one passes
+            others = others_in_jaw(hm, p, y, self.cfg)
+            if others.all(axis=1).any():  # a neighbour across the jaw
+                continue
+            if not (self.clean_jaw and others.any()):
+                return y, ALONE
+            partly = y if partly is None else partly
+        if partly is not None:
+            return partly, PARTLY
+        return (ok[0], CROWDED) if ok else (None, CROWDED)
 
     def _near_limit_grasp(self, hm, pixel, theta, code, same_block):
         """(pixel, θ, code, clear) on a block nearly as wide as the opening
