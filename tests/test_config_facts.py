@@ -44,6 +44,8 @@ ALLOWED = {
     ("sim/novel.py", 0.7): "a random sphere's largest radius (arbitrary units, before scaling)",
     ("sim/part_points.py", 0.25): "the ¼ of the rotation-matrix-to-quaternion formula",
     ("sim/shapes.py", 0.005): "FIT_MARGIN (a shape's width below the opening)",
+    ("sim/shape_clusters.py", 0.25): "ACROSS_SHARE (a quarter of the shapes lie across their row)",
+    ("sim/shape_clusters.py", 0.01): "ROW_OFFSET (a shape 1 cm off its row's line)",
 }
 """(module, literal) → what it is there; the module path relative to pushgrasp/."""
 

@@ -131,18 +131,24 @@ GENERATED_FAMILIES = (*BOX_FAMILIES, "shapes", "novel")
 """The families a mixture draws from, in the order of SimConfig.mixture_weights."""
 HELDOUT_FAMILIES = ("novel-heldout",)
 """Families for evaluation only: no training stage accepts them (check_training_family)."""
-SCENE_FAMILIES = (*GENERATED_FAMILIES, "mixture", *HELDOUT_FAMILIES)
+ARRANGED_FAMILIES = ("shape-clusters",)
+"""Families of objects laid in arrangements (sim.shape_clusters), outside the mixture."""
+SCENE_FAMILIES = (*GENERATED_FAMILIES, "mixture", *ARRANGED_FAMILIES, *HELDOUT_FAMILIES)
 """Scene families (pushgrasp.sim.families): loose piles, VPG-like dense piles, packed
 clusters, tight clusters that no grasp can open, VPG's toy shapes, novel training objects, a
-per-episode mixture for training, and the held-out novel objects (test only)."""
+per-episode mixture for training, VPG-case-like clusters of toy shapes (sim.shape_clusters),
+and the held-out novel objects (test only)."""
 OBJECT_FAMILY_OBJECTS = 12
 """Default object count of the shapes, novel and novel-heldout families (family_num_objects;
 --objects / num_objects overrides it). VPG trains and tests with 10 objects on a 0.448 m square;
 the same density on our 0.5 m workspace is 10 × (0.5 / 0.448)² = 12.5 objects. The shapes are up
 to 10 cm long, several times a 2–5 cm block's volume, so 25 of them would heap far above a block
 pile."""
+SHAPE_CLUSTER_OBJECTS = 8
+"""Most objects of a shape-clusters scene (2 clusters of up to 5 each and 2 loose shapes would
+be 12; VPG's cases hold 3–6)."""
 FAMILY_OBJECTS = {"shapes": OBJECT_FAMILY_OBJECTS, "novel": OBJECT_FAMILY_OBJECTS,
-                  "novel-heldout": OBJECT_FAMILY_OBJECTS}
+                  "novel-heldout": OBJECT_FAMILY_OBJECTS, "shape-clusters": SHAPE_CLUSTER_OBJECTS}
 """Families whose default object count is not SimConfig.num_objects (25 blocks)."""
 
 

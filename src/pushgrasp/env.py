@@ -95,7 +95,8 @@ class ClutterEnv(gym.Env):
     slabs laid edge to edge with 0–5 mm gaps at random yaws, plus a few loose blocks; placed,
     then settled), ``tight`` (flush grids of cubes and rows of books in which no block has a
     clear antipodal grasp until something is pushed), ``shapes``, ``novel`` and ``novel-heldout``
-    (12 of VPG's shapes, novel training or held-out objects, dropped into a pile) or ``mixture``
+    (12 of VPG's shapes, novel training or held-out objects, dropped into a pile),
+    ``shape-clusters`` (VPG-case-like clusters of its shapes, `sim.shape_clusters`) or ``mixture``
     (one family per episode, ``sim.mixture_weights``); see `sim.families`. ``reset(options={"scene":
     {"half_sizes": ..., "poses": ..., "rgb": ...}})`` places given blocks instead; a malformed
     scene, a block outside the workspace, two overlapping blocks or a block whose smallest side

@@ -59,6 +59,12 @@ CENTRED_ACROSS_PX = 2.0
 """A grasp centred on a near-limit block (centred_on_surface) stays within this many pixels of
 the centroid across the closing axis (1 cm: the fingers are 2 cm wide)."""
 
+RAMP_PX = 2
+"""A side of a top surface ramps (`ramps`) when this many pixels (1 cm) beyond its edge the
+object still continues, lower than the top but above the fingertips."""
+RAMP_TIP_MARGIN = 0.003
+"""A ramp pixel lies at least this far (m) above the fingertips (clearance.TIP_CLEARANCE)."""
+
 _ANGLES = np.arange(0.0, np.pi / 2, ANGLE_STEP)
 
 
@@ -102,6 +108,48 @@ def surface_directions(pts: np.ndarray, cfg: SimConfig, min_fill: float = MIN_RE
         return None
     a = float(_ANGLES[k])
     return (a, float(ext_a[k])), (a + np.pi / 2, float(ext_b[k]))
+
+
+def ramps(heightmap: np.ndarray, pts: np.ndarray, yaw: float, cfg: SimConfig) -> bool:
+    """Whether the surface pts ((N, 2) row, col, as top_surface gives) slopes away along yaw on
+    either side: beyond most of its edge pixels along yaw, the next RAMP_PX pixels descend
+    step by step and stay between the surface's lowest pixel and the fingertips (grasp_depth
+    below its mean height). A wall drops at once, to the table or a lower neighbour; a taller
+    neighbour is the clearance check's. A triangular prism on its base shows the camera a
+    ridge whose bounding rectangle looks like a box's top, and closing across the ridge presses
+    its sloping faces: on validation shape clusters (seeds 900 000+) 52 of the full system's
+    59 failed grasps were on such prisms, nearly all closing across the ridge."""
+    hm = np.asarray(heightmap)
+    if len(pts) < MIN_PIXELS:
+        return False
+    heights = hm[pts[:, 0], pts[:, 1]]
+    top, low = float(np.mean(heights)), float(np.min(heights))
+    tip = top - cfg.gripper.grasp_depth + RAMP_TIP_MARGIN
+    u = direction_in_pixels(yaw)
+    along = (pts - pts.mean(axis=0)) @ u
+    u = u / np.max(np.abs(u))  # one whole pixel a step along the nearer grid axis or diagonal
+    n = hm.shape[0]
+    for sign in (1.0, -1.0):
+        edge = pts[sign * along >= np.max(sign * along) - 0.5]
+        steps = np.rint(edge[:, None, :] + sign * np.arange(1, RAMP_PX + 1)[None, :, None]
+                        * u).astype(np.int64)  # (E, RAMP_PX, 2)
+        inside = np.all((steps >= 0) & (steps < n), axis=(1, 2))
+        if not inside.any():
+            continue
+        h = hm[steps[inside, :, 0], steps[inside, :, 1]]  # (E', RAMP_PX)
+        below = np.concatenate([np.full((len(h), 1), top), h], axis=1)
+        ramp = np.all((h > tip) & (h < low) & (np.diff(below, axis=1) < 0), axis=1)
+        if ramp.mean() > 0.5:
+            return True
+    return False
+
+
+def without_ramps(heightmap: np.ndarray, pts: np.ndarray, dirs, cfg: SimConfig):
+    """face_directions dirs of the surface pts with each direction that `ramps` given an
+    infinite width: no grasp closes on sloping faces as if on a box's walls (None stays None)."""
+    if dirs is None:
+        return None
+    return tuple((y, np.inf if ramps(heightmap, pts, y, cfg) else w) for y, w in dirs)
 
 
 def partial_directions(heightmap: np.ndarray, pixel, cfg: SimConfig):

@@ -24,6 +24,9 @@
 * ``novel-heldout`` — objects: distinct held-out random_urdfs objects (numbers ending in 0,
   `sim.novel.heldout_objects`), for evaluation only (config.check_training_family refuses it in
   every training stage); how they reach the table: as ``shapes``
+* ``shape-clusters`` — objects: 1–2 clusters of VPG's toy shapes laid side by side 0–2 mm apart,
+  plus 0–2 loose ones, at most 8 (`sim.shape_clusters`; the validation twin of the ``vpg-cases``
+  suite); how they reach the table: placed exactly on the table, then settled
 * ``mixture`` — one of pile, dense, packed, tight, shapes and novel per episode, drawn with
   ``mixture_weights`` (shapes and novel have weight 0 by default); as that family
 

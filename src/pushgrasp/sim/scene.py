@@ -25,6 +25,7 @@ from pushgrasp.sim.families import (
 from pushgrasp.sim.objects import ROLLING_CLASS, ObjectSpec, body_xml
 from pushgrasp.sim.physics import ContactPhysics, episode_physics
 from pushgrasp.sim.raycast import PartTable, Posed
+from pushgrasp.sim.shape_clusters import shape_cluster_scene
 
 
 class SimError(RuntimeError):
@@ -231,6 +232,8 @@ class Scene:
             rgb = BlockSet.sample(replace(self.cfg, num_objects=len(layout.half_sizes)), rng).rgb
             blocks, poses = BlockSet(layout.half_sizes, rgb), layout.poses
             self.layout = layout
+        elif self.family == "shape-clusters":
+            objects, poses = shape_cluster_scene(self.cfg, rng)
         elif self.family in OBJECT_FAMILIES:
             cfg = self.cfg
             if cfg.scene_family == "mixture":  # a mixture's num_objects is the block piles'

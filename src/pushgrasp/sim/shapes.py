@@ -141,7 +141,12 @@ def sample_shape(kind: str, rng: np.random.Generator) -> dict:
     return BUILDERS[kind](*dims, rgb=rgb)
 
 
-def sample_shapes(n: int, rng: np.random.Generator) -> list[dict]:
-    """n shapes, each of a kind drawn uniformly from SHAPE_KINDS."""
-    kinds = rng.integers(len(SHAPE_KINDS), size=n)
+def sample_shapes(n: int, rng: np.random.Generator, weights=None) -> list[dict]:
+    """n shapes, each of a kind drawn from SHAPE_KINDS uniformly or with these weights (one per
+    kind, in SHAPE_KINDS' order)."""
+    if weights is None:
+        kinds = rng.integers(len(SHAPE_KINDS), size=n)
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        kinds = rng.choice(len(SHAPE_KINDS), size=n, p=w / w.sum())
     return [sample_shape(SHAPE_KINDS[int(k)], rng) for k in kinds]
