@@ -117,8 +117,8 @@ def ramps(heightmap: np.ndarray, pts: np.ndarray, yaw: float, cfg: SimConfig) ->
     below its mean height). A wall drops at once, to the table or a lower neighbour; a taller
     neighbour is the clearance check's. A triangular prism on its base shows the camera a
     ridge whose bounding rectangle looks like a box's top, and closing across the ridge presses
-    its sloping faces: on validation shape clusters (seeds 900 000+) 52 of the full system's
-    59 failed grasps were on such prisms, nearly all closing across the ridge."""
+    its sloping faces: on 100 validation shape clusters (seeds 900 000+) 59 of the full
+    system's 75 failed grasps were on prisms lying on their base (scripts/failures_by_kind.py)."""
     hm = np.asarray(heightmap)
     if len(pts) < MIN_PIXELS:
         return False
