@@ -4,38 +4,15 @@ pressed together 0–2 mm apart without interpenetrating, inside the table, with
 import json
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 import pushgrasp  # noqa: F401  (registers the Gymnasium ids)
 from pushgrasp.config import SimConfig, replace
 from pushgrasp.env import make_family_env
 from pushgrasp.scenes import OVERLAP_TOLERANCE, _object_overlaps
-from pushgrasp.sim.objects import ROLLING_CLASS, body_xml
 from pushgrasp.sim.shape_clusters import TIGHT_EDGE_CLEARANCE, shape_cluster_scene
 
 CFG = replace(SimConfig(), num_objects=8)
-
-
-def _gaps(specs, poses, within: float = 0.003) -> list[tuple[int, int]]:
-    """Pairs of objects closer than `within` (m), by MuJoCo's collision with that margin."""
-    assets, bodies = [], []
-    for i, (spec, pose) in enumerate(zip(specs, poses)):
-        a, b = body_xml(spec, f"object{i}", pose[:3], "object")
-        assets.append(a)
-        bodies.append(b)
-    model = mujoco.MjModel.from_xml_string(
-        f'<mujoco><default><default class="object"><geom margin="{within}"/>'
-        f'<default class="{ROLLING_CLASS}"/></default></default>'
-        f'<asset>{"".join(assets)}</asset><worldbody>{"".join(bodies)}</worldbody></mujoco>')
-    data = mujoco.MjData(model)
-    for i, pose in enumerate(poses):
-        adr = model.jnt_qposadr[model.joint(f"object{i}").id]
-        data.qpos[adr: adr + 7] = pose
-    mujoco.mj_forward(model, data)
-    body = model.geom_bodyid
-    return sorted({tuple(sorted((int(body[c.geom1]) - 1, int(body[c.geom2]) - 1)))
-                   for c in data.contact[: data.ncon]})
 
 
 def test_scenes_are_deterministic_per_seed_and_differ_between_seeds():
@@ -55,7 +32,7 @@ def test_shapes_are_pressed_together_without_interpenetrating_inside_the_table()
         limit = CFG.workspace_size / 2 - TIGHT_EDGE_CLEARANCE
         assert np.all(np.abs(poses[:, :2]) <= limit)
         assert all(d <= OVERLAP_TOLERANCE for *_, d in _object_overlaps(specs, poses))
-        touching += len(_gaps(specs, poses)) > 0
+        touching += len(_object_overlaps(specs, poses, margin=0.003)) > 0
     assert touching == 12  # every scene has a cluster, its neighbours within 2 mm
 
 

@@ -182,9 +182,10 @@ def check_blocks(half_sizes, poses, where: str, name, sim=None) -> None:
                                  f"{1000 * depth:.0f} mm; blocks must not interpenetrate")
 
 
-def _object_overlaps(specs, poses) -> list[tuple[int, int, float]]:
-    """(i, j, depth) of every pair of objects whose parts interpenetrate as placed, by MuJoCo's
-    own collision of their hulls and primitives (mj_forward on the objects alone)."""
+def _object_overlaps(specs, poses, margin: float = 0.0) -> list[tuple[int, int, float]]:
+    """(i, j, depth) of every pair of objects whose parts interpenetrate as placed (with margin
+    > 0: come closer than margin, depth then −gap), by MuJoCo's own collision of their hulls
+    and primitives (mj_forward on the objects alone)."""
     import mujoco
 
     from pushgrasp.sim.objects import ROLLING_CLASS, body_xml
@@ -195,7 +196,7 @@ def _object_overlaps(specs, poses) -> list[tuple[int, int, float]]:
         assets.append(a)
         bodies.append(b)
     model = mujoco.MjModel.from_xml_string(
-        f'<mujoco><default><default class="object"><geom margin="0"/>'
+        f'<mujoco><default><default class="object"><geom margin="{margin}"/>'
         f'<default class="{ROLLING_CLASS}"/></default></default>'
         f'<asset>{"".join(assets)}</asset><worldbody>{"".join(bodies)}</worldbody></mujoco>')
     data = mujoco.MjData(model)
