@@ -26,11 +26,11 @@ for suite in pile dense packed tight; do
 done
 "$PG" table --suite challenging --episodes 24 --rows "$ROWS" --workers "$W" \
   --out results/table-challenging --cards --resume
-# The object suites (docs/objects.md; shipped box-trained weights): 10 shapes and 10 held-out
+# The object suites (docs/objects.md; shipped box-trained weights): 20 shapes and 20 held-out
 # novel episodes, 3 per VPG case (33).
 OBJ_ROWS=full-0.7,full-0.7-first,grasp,vpg,vpg-grasp-only,grasp-objects,full-objects-0.7,vpg-objects,vpg-grasp-only-objects
 for suite in shapes novel-heldout; do
-  "$PG" table --suite "$suite" --episodes "${OBJECT_EPISODES:-10}" --rows "$OBJ_ROWS" \
+  "$PG" table --suite "$suite" --episodes "${OBJECT_EPISODES:-20}" --rows "$OBJ_ROWS" \
     --workers "$W" --out "results/table-$suite" --resume
 done
 "$PG" table --suite vpg-cases --episodes 33 --rows "$OBJ_ROWS" --workers "$W" \

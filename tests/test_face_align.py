@@ -275,3 +275,19 @@ def test_a_near_limit_grasp_does_not_count_as_clear_with_a_finger_on_a_neighbour
     assert not clearance.is_clear(hm, towards, 0.0, LOW, ignore=top)  # a finger on the neighbour
     free = centred_on_surface(pts, p, np.pi / 2)
     assert clearance.is_clear(hm, free, np.pi / 2, LOW, ignore=top)
+
+
+def test_the_gate_trusts_a_clear_grasp_across_a_square_near_limit_top_but_not_a_long_one():
+    from pushgrasp.agents.system import passes_gate
+
+    _, hm, _ = _heightmap([_slab(0.8)], LOW)  # a lone 6 cm slab: 2.5 mm a side
+    d = make_policy("grasp", sim=LOW).decide(hm)
+    assert d.clear and d.aligned is True and passes_gate(d, 1.0, trust_aligned=True)
+    assert make_policy("grasp", sim=LOW, near_aligned=False).decide(hm).aligned is False
+    # two 6 × 4 cm blocks of one height side by side read as one 6 × 8 cm top: a grasp
+    # across its 6 cm would close on both, so Q decides
+    pair = [[[NEAR, 0.02, 0.011], [0.0013, y, 0.011, 1, 0, 0, 0]] for y in (-0.0205, 0.0205)]
+    _, hm, truth = _heightmap(pair, LOW)
+    d = make_policy("grasp", sim=LOW).decide(hm)
+    assert near_limit_faces(hm, d.pixel, LOW) is not None
+    assert d.aligned is False

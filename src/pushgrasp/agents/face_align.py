@@ -184,11 +184,21 @@ def aligned_yaws(dirs, theta: float, cfg: SimConfig, near: bool = False) -> list
     return [theta, *order] if min(off) <= ALIGNED else order
 
 
-def is_face_aligned(dirs, theta: float, cfg: SimConfig) -> bool:
+def is_face_aligned(dirs, theta: float, cfg: SimConfig, near: bool = False) -> bool:
     """Whether the face directions dirs (face_directions, or None) hold one that fits the
-    opening within ALIGNED of theta: an antipodal grasp by the heightmap alone."""
-    return dirs is not None and any(abs(float(wrap_half_turn(y - theta))) <= ALIGNED
-                                    for y in _fitting(dirs, cfg))
+    opening with FIT_MARGIN a side within ALIGNED of theta: an antipodal grasp by the heightmap
+    alone. With near (dirs of a near_limit top), the top must be square, neither width more
+    than a pixel over the opening: a square top is one cube or square slab, while the long
+    near-limit tops of validation packed clusters were two blocks of one height side by side
+    (3 grasps trusted there, 3 failed)."""
+    if dirs is None:
+        return False
+    if near:
+        square = max(w for _, w in dirs) <= cfg.gripper.max_opening + cfg.pixel_size
+        fitting = [y for y, _ in dirs] if square else []
+    else:
+        fitting = _fitting(dirs, cfg)
+    return any(abs(float(wrap_half_turn(y - theta))) <= ALIGNED for y in fitting)
 
 
 def near_limit(dirs, cfg: SimConfig) -> bool:

@@ -38,7 +38,10 @@ of faces to close on, so the grasp turns to the other direction or is judged by 
 (validation shape clusters, 200 scenes: full system 91.1 → 97.4% grasp success). A block
 that fits the opening but not with the clearance margin (`face_align.near_limit_faces`) is
 closed across its faces, centred on its top surface, and counts as clear until that yaw fails
-on it.
+on it. With ``near_aligned`` such a clear grasp on a square top (a cube's or a square slab's)
+is also ``aligned``, so the full system's gate trusts it: before, Q alone judged it, and the
+gate pushed a lone 6 cm cube up to 7 times in one validation scene (seed 900 063) where the
+grasp held every time (validation shape clusters, 200 scenes: 1.00 → 0.80 pushes an episode).
 
 Exploration (training only): ε-greedy over the occupied pixels and Gaussian noise of std
 ``angle_noise`` (rad) on θ (TD3's exploration noise). With ``explore_clearance`` the greedy
@@ -148,7 +151,7 @@ class DualBranchGraspPolicy:
                  mask_table: bool = True, centre: bool = True, clearance: bool = True,
                  align: bool = True, jaw_check: bool = True, explore_clearance: bool = False,
                  partial_faces: bool = True, local_forget: bool = True, clean_jaw: bool = False,
-                 slopes: bool = True, sim: SimConfig | None = None,
+                 slopes: bool = True, near_aligned: bool = True, sim: SimConfig | None = None,
                  name: str | None = None, runtime: str = "torch"):
         from pushgrasp.weights import load_weights
 
@@ -171,6 +174,7 @@ class DualBranchGraspPolicy:
         self.local_forget = local_forget
         self.clean_jaw = clean_jaw
         self.slopes = slopes
+        self.near_aligned = near_aligned
         self.explore_clearance = explore_clearance
         if name:
             self.name = name
@@ -308,7 +312,10 @@ class DualBranchGraspPolicy:
                     not clear or clearance.is_clear(hm, moved, theta, self.cfg)):
                 pixel = moved
         if self.align:
-            aligned = bool(clear) and is_face_aligned(self._faces(hm, pixel), theta, self.cfg)
+            aligned = bool(clear) and (
+                is_face_aligned(self._faces(hm, pixel), theta, self.cfg)
+                or (self.near_aligned
+                    and is_face_aligned(self._near(hm, pixel), theta, self.cfg, near=True)))
         return pixel, theta, code, clear, aligned
 
     def _top(self, hm, pixel) -> np.ndarray:

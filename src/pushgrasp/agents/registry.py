@@ -25,7 +25,7 @@ from pathlib import Path
 
 GRASP_OPTIONS = ("epsilon", "angle_noise", "avoid_failed", "avoid_radius", "mask_table", "centre",
                  "clearance", "align", "partial_faces", "jaw_check", "local_forget", "clean_jaw",
-                 "slopes", "explore_clearance", "runtime")
+                 "slopes", "near_aligned", "explore_clearance", "runtime")
 """Options of the dual-branch grasp agent (agents/grasp.py's DualBranchGraspPolicy)."""
 FULL_OPTIONS = ("threshold", "alternatives", "trust_aligned", *GRASP_OPTIONS)
 """Options of the full system (agents/system.py's build)."""
