@@ -1,6 +1,7 @@
 """At every push of the full system: would the grasp it proposed have held?
 
-    python scripts/push_counterfactual.py FAMILY SEED EPISODES [--oracle-gate] [key=value ...]
+    python scripts/push_counterfactual.py FAMILY SEED EPISODES [--oracle-gate] [--no-near-aligned]
+        [key=value ...]
 
 Plays the episodes with the full system (key=value: simulator overrides, as `--sim` takes
 them); at each push, the proposed grasp is made instead on a copy of the simulator. Prints
@@ -11,6 +12,10 @@ counts, and writes (reason, Q, held) of every push to runs/cf-FAMILY-SEED.json.
 With --oracle-gate, a push whose proposed grasp would have held is replaced by that grasp (a
 gate that never pushes needlessly, which no heightmap can give): the action efficiency it
 reaches bounds what any better gate could gain with the same grasp and push agents.
+
+On scenes of VPG's shapes the counts are also given per kind of the object under the proposed
+grasp (scripts/failures_by_kind.py's kinds). --no-near-aligned plays the grasp agent without
+trusting square near-limit tops (the version before `near_aligned`).
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ import json
 import os
 import sys
 from collections import Counter
+
+from failures_by_kind import kind  # scripts/ is the script's own folder on sys.path
 
 from pushgrasp.agents import make_action, make_policy
 from pushgrasp.config import SimConfig
@@ -40,6 +47,7 @@ def play(env, policy, seed: int, stats: Counter, pushes: list, oracle_gate: bool
             held = bool(trial.step(make_action(0, d["pixel"], d["theta"]))[4]["grasp_success"])
             why = "b" if d.get("clear") is False else "l"
             stats[why + ("+" if held else "-")] += 1
+            stats[f"{object_kind(env, d['pixel'])}{'+' if held else '-'}"] += 1
             pushes.append((why, round(float(d["q"]), 2), held))
             if oracle_gate and held:
                 action = make_action(0, d["pixel"], d["theta"])
@@ -53,13 +61,23 @@ def play(env, policy, seed: int, stats: Counter, pushes: list, oracle_gate: bool
     return " ".join(line)
 
 
+def object_kind(env, pixel) -> str:
+    """The kind of shape the camera sees at pixel ("block" in a box-only scene)."""
+    truth = env.block_truth()
+    if truth.get("objects") is None:
+        return "block"
+    k = int(truth["top_view"][tuple(int(v) for v in pixel)])
+    return "table" if k < 0 else kind(truth["objects"][k])
+
+
 def main(argv: list[str]) -> None:
     oracle_gate = "--oracle-gate" in argv
-    argv = [a for a in argv if a != "--oracle-gate"]
+    kw = {"near_aligned": False} if "--no-near-aligned" in argv else {}
+    argv = [a for a in argv if a not in ("--oracle-gate", "--no-near-aligned")]
     family, seed0, n = argv[0], int(argv[1]), int(argv[2])
     sim = apply(SimConfig(), argv[3:], "--sim") if argv[3:] else SimConfig()
     env = make_family_env(family, sim=sim)
-    policy = make_policy("full", sim=env.sim_cfg)
+    policy = make_policy("full", sim=env.sim_cfg, **kw)
     stats, pushes, efficiency = Counter(), [], []
     for seed in range(seed0, seed0 + n):
         line = play(env, policy, seed, stats, pushes, oracle_gate)
