@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Train everything from scratch with `pushgrasp pipeline` (collect → pretrain → train grasp
-# → train push, and the VPG baselines beside them with --vpg-steps), timed, then copy the
-# weights + model cards into the package. The shipped weights:
+# → train push, and the VPG baselines beside them with --vpg-steps), timed, then the push
+# teacher's grasp-label agent (≈ 30 min more), then copy the weights + model cards into the
+# package. The shipped weights:
 #   EVAL=0 CAMERA=0 scripts/train_all.sh --episodes 150 --epochs 8 --grasps 1500 --pushes 800 \
 #       --push-episodes 150 --vpg-steps 8400          # ≈ 45 min on a 2-core CPU
 # (run v8 trained VPG to 8000 actions, then on to 8400 from its checkpoints: docs/training.md)
@@ -14,6 +15,17 @@ PY=${PY:-.venv/bin/python}
 EVAL=${EVAL:-0}
 OUT=${OUT:-runs/pipeline}
 "$PY" -m pushgrasp.cli pipeline --out-dir "$OUT" --eval-episodes "$EVAL" "$@"
+# The shipped push agent: the lookahead teacher's grasp label, fitted against the pipeline's
+# frozen grasp agent (docs/training.md, "The grasp label"); it replaces the pipeline's push RL
+# output ($OUT/push-rl.safetensors keeps that one).
+if [[ -f "$OUT"/push.safetensors && "${TEACHER:-1}" == 1 ]]; then
+  mv "$OUT"/push.safetensors "$OUT"/push-rl.safetensors
+  mv "$OUT"/push.json "$OUT"/push-rl.json
+  "$PY" -m pushgrasp.cli train push-teacher --grasp-weights "$OUT"/grasp_for_push.safetensors \
+    --label shape-clusters:300 --label shape-clusters:400:800300 --label mixture:100 \
+    --label packed:60 --mixture 0.1,0.15,0.25,0.25,0.25,0 --set label=grasp --epochs 40 \
+    --run-dir "$OUT"/push-teacher --out "$OUT"/push.safetensors
+fi
 if [[ "${SHIP:-1}" == 1 ]]; then
   cp "$OUT"/pretrained.safetensors "$OUT"/pretrained.json src/pushgrasp/weights/
   cp "$OUT"/grasp.safetensors "$OUT"/grasp.json src/pushgrasp/weights/

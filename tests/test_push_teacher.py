@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch
 
 from pushgrasp.agents.grasp import DualBranchGraspPolicy
 from pushgrasp.config import ConfigError
@@ -65,7 +66,8 @@ def test_the_fitted_actor_pushes_where_the_labels_say():
     patch[:, :, :12] = rng.uniform(0.02, 0.05, size=(n, 24, 12))  # blocks on the left half
     phis = np.tile(teacher_directions(8), (n, 1))
     reward = np.exp(-4 * (1 - np.cos(phis - best)))  # best pushed along φ = 1 rad
-    cfg = PushTeacherConfig(epochs=40, batch_size=64)
+    cfg = PushTeacherConfig(epochs=100, batch_size=64)  # at 40, 2 of 5 torch seeds fell short
+    torch.manual_seed(0)
     nets = PushNets()
     fit = fit_push_nets(nets, {"patch": patch, "phi": phis, "reward": reward}, cfg)
     assert fit["pairs"] == n * 8 * 4
@@ -78,3 +80,62 @@ def test_a_bad_teacher_config_names_its_field():
         PushTeacherConfig(directions=1).validate()
     with pytest.raises(ConfigError, match="seed"):
         PushTeacherConfig(seed_start=899_990, episodes=20).validate()
+
+
+def test_a_label_source_names_its_family_episodes_and_first_seed():
+    from pushgrasp.train.push_teacher import parse_source
+
+    assert parse_source("shape-clusters:700") == ("shape-clusters", 700, 800_000)
+    assert parse_source("mixture:150:800200") == ("mixture", 150, 800_200)
+    with pytest.raises(ConfigError, match="--label"):
+        parse_source("shape-clusters")
+    with pytest.raises(ConfigError, match="--label"):
+        parse_source("pile:many")
+
+
+def test_several_sources_are_labelled_apart_and_fitted_together(tmp_path, monkeypatch):
+    import pushgrasp.train.push_teacher as pt
+    from pushgrasp.weights import load_card, shipped
+
+    calls, grasp = [], str(shipped("grasp_for_push"))
+
+    def fake_labels(cfg, grasp, progress=True):  # one labelled push per source, seeded apart
+        calls.append((cfg.scene_family, cfg.mixture_weights))
+        return {"patch": np.zeros((1, 24, 24), np.float32), "phi": teacher_directions(8)[None],
+                "reward": np.full((1, 8), 0.5), "seed": np.array([cfg.seed_start])}
+
+    monkeypatch.setattr(pt, "collect_labels", fake_labels)
+    cfg = PushTeacherConfig(epochs=1, mixture_weights=(0.1, 0.15, 0.25, 0.25, 0.25, 0.0))
+    sources = [("shape-clusters", 3, 800_000), ("mixture", 2, 800_100)]
+    out = tmp_path / "push.safetensors"
+    pt.run_push_teacher(grasp, str(out), cfg, str(tmp_path / "run"),
+                        progress=False, sources=sources)
+    # the mixture weights reach the mixture source only
+    assert calls == [("shape-clusters", None), ("mixture", cfg.mixture_weights)]
+    card = load_card(out)
+    assert [s["family"] for s in card["data"]["sources"]] == ["shape-clusters", "mixture"]
+    assert card["data"]["pushes"] == 2 and card["metrics"]["fit"]["pairs"] == 2 * 8 * 4
+    assert "Trained on 'shape-clusters', 'mixture' scenes of 25 objects" in card["limitations"][2]
+    pt.run_push_teacher(grasp, str(out), cfg, str(tmp_path / "run"),
+                        progress=False, sources=sources)
+    assert len(calls) == 2  # a rerun reuses each source's stored labels
+
+
+def test_the_grasp_label_executes_the_next_grasp_on_each_copy():
+    cfg = PushTeacherConfig(objects=1, scene_family="pile", directions=4, candidates=2,
+                            label="grasp")
+    env = ClutterEnv(sim=cfg.sim())
+    obs, info = env.reset(seed=3)
+    grasp = DualBranchGraspPolicy()
+    grasp.reset(3)
+    pixel = grasp.decide(obs["heightmap"]).pixel
+    before = env.scene.block_positions().copy()
+    _, r, _ = label_push(env, obs, info, pixel, grasp, cfg)
+    assert set(np.unique(r)) <= {0.0, 1.0}
+    assert r.max() == 1.0  # a lone block pushed 10 cm is still picked up after some push
+    assert np.array_equal(env.scene.block_positions(), before) and env._counts["successes"] == 0
+
+
+def test_an_unknown_teacher_label_is_refused():
+    with pytest.raises(ConfigError, match="label"):
+        PushTeacherConfig(label="reward").validate()

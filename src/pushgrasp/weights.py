@@ -64,11 +64,18 @@ def card_limitations(card: dict) -> list[str]:
                    f"({1000 * ws / n:g} mm/pixel); another heightmap_size or workspace_size "
                    f"needs resampling or retraining.")
     if sim.get("block_min_side") and sim.get("block_max_side"):
-        family = sim.get("scene_family") or "pile"
+        sources = (card.get("data") or {}).get("sources") or []  # a fit of several families
+        families = list(dict.fromkeys(s["family"] for s in sources)) or [
+            sim.get("scene_family") or "pile"]
+        family = "', '".join(families)
         top = sim["block_max_side"]
-        if family in ("dense", "mixture") and sim.get("dense_max_side"):
+        if {"dense", "mixture"} & set(families) and sim.get("dense_max_side"):
             top = max(top, sim["dense_max_side"])
-        out.append(f"Trained on '{family}' scenes of {sim.get('num_objects', '?')} boxes with "
+        mixes = [s.get("mixture_weights") for s in sources] or [sim.get("mixture_weights")]
+        boxes_only = set(families) <= {"pile", "dense", "packed", "tight", "mixture"} and not any(
+            m and any(m[4:]) for m in mixes)  # a mixture's last weights: shapes and novel
+        kind = "boxes" if boxes_only else "objects"
+        out.append(f"Trained on '{family}' scenes of {sim.get('num_objects', '?')} {kind} with "
                    f"sides {100 * sim['block_min_side']:g}-{100 * top:g} cm "
                    f"(camera '{sim.get('camera', 'exact')}'); other shapes, sizes and cameras "
                    f"are untested unless metrics.test names them.")

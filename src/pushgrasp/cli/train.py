@@ -5,6 +5,7 @@
                        [--out runs/pretrain/pretrained.safetensors]
     pushgrasp train grasp [--init PRETRAINED] [--grasps 2500] [--out ...] [--resume]
     pushgrasp train push [--grasp-weights GRASP] [--pushes 400] [--out ...] [--resume]
+    pushgrasp train push-teacher --label FAMILY:EPISODES[:SEED_START] ... [--out ...]
     pushgrasp pipeline [--pushes 400]  collect → pretrain → train grasp (→ push) from scratch, timed
 
 Output paths, seeds and budgets are checked before any work (pushgrasp.cli.preflight); other
@@ -96,6 +97,24 @@ def cmd_train_push(args) -> int:
     return 0
 
 
+def cmd_train_push_teacher(args) -> int:
+    from pushgrasp.train.push_teacher import PushTeacherConfig, parse_source, run_push_teacher
+    from pushgrasp.weights import shipped
+
+    cfg = PushTeacherConfig(epochs=args.epochs, seed=args.seed, threads=args.threads,
+                            mixture_weights=_mixture(args.mixture))
+    cfg = overrides.apply(cfg, args.set)
+    sources = [parse_source(t) for t in args.label]
+    grasp = args.grasp_weights or str(shipped("grasp_for_push"))
+    card = run_push_teacher(grasp, args.out, cfg, args.run_dir, command=command_line(),
+                            progress=not args.quiet, sources=sources)
+    d, fit = card["data"], card["metrics"]["fit"]
+    print(f"wrote {args.out}: {d['pushes']} labelled pushes from "
+          f"{len(sources)} source(s), best direction {d['mean_best_reward']}, "
+          f"fit critic loss {fit['critic_loss']}, {card['wall_s']:.0f} s")
+    return 0
+
+
 def _mixture(text):
     """--mixture W,W,… as a tuple of floats (SimConfig.validate checks them), or None."""
     if not text:
@@ -151,9 +170,10 @@ def add_commands(subparsers) -> None:
     _add_collect(subparsers, c)
     _add_pretrain(subparsers, p)
     t = subparsers.add_parser("train", help="a reinforcement learning stage: grasp or push")
-    stages = t.add_subparsers(dest="stage", required=True, metavar="{grasp,push}")
+    stages = t.add_subparsers(dest="stage", required=True, metavar="{grasp,push,push-teacher}")
     _add_train_grasp(stages, t.formatter_class, g)
     _add_train_push(stages, t.formatter_class, PushRLConfig())
+    _add_train_push_teacher(stages, t.formatter_class)
     _add_pipeline(subparsers, c, p, g)
 
 
@@ -245,6 +265,36 @@ def _add_train_push(stages, formatter_class, u) -> None:
                           "pushes", u.checkpoint_every, u.objects)
     set_option(s, u)
     s.set_defaults(func=cmd_train_push)
+
+
+def _add_train_push_teacher(stages, formatter_class) -> None:
+    from pushgrasp.train.push_teacher import PushTeacherConfig
+
+    u = PushTeacherConfig()
+    s = stages.add_parser("push-teacher", help="fit the push agent to a lookahead teacher's "
+                                               "labels (PushTeacherConfig)",
+                          formatter_class=formatter_class)
+    s.add_argument("--label", action="append", required=True, metavar="FAMILY:EPISODES[:SEED]",
+                   help="training scenes to label: a family, a number of episodes and the first "
+                        f"seed (default {u.seed_start}); repeat to fit several families at once")
+    s.add_argument("--grasp-weights", default=None,
+                   help="the frozen grasp agent (default: the shipped grasp_for_push weights)")
+    s.add_argument("--epochs", type=int, default=u.epochs,
+                   help="passes over the rotated labels, positive")
+    s.add_argument("--mixture", metavar="W,…",
+                   help="for a mixture source: the weights of pile, dense, packed, tight, shapes "
+                        "and novel (default SimConfig.mixture_weights)")
+    s.add_argument("--seed", type=int, default=u.seed, help="seed of the fit, ≥ 0")
+    s.add_argument("--threads", type=int, default=u.threads,
+                   help="torch threads (0: as many as torch picks)")
+    s.add_argument("--out", default="runs/push-teacher/push.safetensors",
+                   metavar="FILE.safetensors", help="weights file to write, with its model card")
+    s.add_argument("--run-dir", default="runs/push-teacher", metavar="FOLDER",
+                   help="folder for each source's labels (reused when rerun with the same "
+                        "config)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    set_option(s, u)
+    s.set_defaults(func=cmd_train_push_teacher)
 
 
 def _add_pipeline(subparsers, c, p, g) -> None:

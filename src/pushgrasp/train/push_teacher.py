@@ -56,9 +56,15 @@ class PushTeacherConfig:
     scene_family: str = "mixture"
     mixture_weights: tuple[float, ...] | None = None
     camera: str = "exact"
+    label: str = "gate"
+    """What scores a trial push: "gate", the share of proposals that pass the gate afterwards;
+    "grasp", whether the full system's next grasp there (its gate's best passing proposal,
+    executed on the copy) succeeds: R_push (Eq. 3) over one grasp instead of three."""
     randomize_physics: bool = True
     """Label under per-episode randomised physics, like every other stage."""
-    epochs: int = 12
+    epochs: int = 40
+    """Passes over the rotated labels. At 12 the actor reached 0.13 of a best 0.27 on its own
+    training labels; at 40 it reached 0.18 on labels of other training seeds (docs/training.md)."""
     batch_size: int = 64
     actor_lr: float = 3e-4
     critic_lr: float = 1e-3
@@ -73,6 +79,8 @@ class PushTeacherConfig:
             raise ConfigError("push teacher: episodes and candidates must be positive, "
                               f"directions ≥ 2 (got {self.episodes}, {self.candidates}, "
                               f"{self.directions})")
+        if self.label not in ("gate", "grasp"):
+            raise ConfigError(f"push teacher: label must be 'gate' or 'grasp', got {self.label!r}")
         if self.epochs <= 0 or self.batch_size <= 0:
             raise ConfigError("push teacher: epochs and batch_size must be positive")
         check_training_seeds(self.seed_start, self.episodes)
@@ -92,6 +100,23 @@ def passing_proposals(grasp, hm: np.ndarray, threshold: float, candidates: int) 
     return sum(passes_gate(d, threshold) for d in further_proposals(grasp, hm, [], candidates))
 
 
+def next_grasp_holds(trial, grasp, hm: np.ndarray, info: dict, cfg: PushTeacherConfig) -> float:
+    """1.0 if the grasp the gate would make on hm (the first proposal if it passes, else the
+    passing one of highest Q among up to cfg.candidates, face alignment trusted as the full
+    system trusts it) succeeds when executed on `trial` without losing a block, else 0.0 (also
+    when none passes: the full system would push again)."""
+    from pushgrasp.agents.base import make_action
+    from pushgrasp.agents.system import further_proposals, passes_gate
+
+    proposals = list(further_proposals(grasp, hm, [], cfg.candidates))
+    passing = [d for d in proposals if passes_gate(d, cfg.threshold, trust_aligned=True)]
+    if not passing:
+        return 0.0
+    d = passing[0] if passing[0] is proposals[0] else max(passing, key=lambda d: d.q)
+    _, _, _, _, after = trial.step(make_action(0, d.pixel, d.theta))
+    return float(after["successes"] > info["successes"] and after["lost"] == info["lost"])
+
+
 def label_push(env, obs, info, pixel, grasp, cfg: PushTeacherConfig):
     """(φ_k, r_k, action_k) for every teacher direction k of a push from `pixel`: each is
     executed on a copy of env and scored by the proposals that pass the gate afterwards."""
@@ -106,8 +131,10 @@ def label_push(env, obs, info, pixel, grasp, cfg: PushTeacherConfig):
         trial = copy.deepcopy(env)
         after, _, _, _, after_info = trial.step(action)
         if after_info["lost"] == info["lost"]:
-            rewards[k] = passing_proposals(grasp, after["heightmap"], cfg.threshold,
-                                           cfg.candidates) / cfg.candidates
+            rewards[k] = (next_grasp_holds(trial, grasp, after["heightmap"], after_info, cfg)
+                          if cfg.label == "grasp" else
+                          passing_proposals(grasp, after["heightmap"], cfg.threshold,
+                                            cfg.candidates) / cfg.candidates)
         actions.append(action)
     return phis, rewards, actions
 
@@ -201,55 +228,95 @@ def fit_push_nets(nets, labels: dict, cfg: PushTeacherConfig) -> dict:
     return {"critic_loss": float(np.mean(losses)), "actor_q": q, "pairs": int(len(reward))}
 
 
-def run_push_teacher(grasp_weights: str, out: str, cfg: PushTeacherConfig, run_dir: str,
-                     command: str = "", progress: bool = True) -> dict:
-    """Label pushes against the grasp agent in grasp_weights, fit push nets, write out + model
-    card. The labels are kept as run_dir/labels.npz and reused when the stage is rerun with the
-    same config (the fit alone takes a minute or two)."""
+def parse_source(text: str) -> tuple[str, int, int]:
+    """A label source FAMILY:EPISODES[:SEED_START] (the CLI's --label) as (family, episodes,
+    seed_start); the seed start defaults to PushTeacherConfig's."""
+    parts = text.split(":")
+    try:
+        if len(parts) not in (2, 3):
+            raise ValueError
+        start = int(parts[2]) if len(parts) == 3 else PushTeacherConfig.seed_start
+        return parts[0], int(parts[1]), start
+    except ValueError:
+        raise ConfigError(f"--label must be FAMILY:EPISODES[:SEED_START], got {text!r}") from None
+
+
+def _source_labels(cfg: PushTeacherConfig, grasp_weights: str, run: Path, progress: bool) -> dict:
+    """One source's labels, kept in run/ as labels.npz and reused when the stage is rerun with
+    the same labelling config and grasp weights (labelling is deterministic per seed)."""
     import json
 
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
-    from pushgrasp.models.push import PushNets
-    from pushgrasp.weights import load_card, save_weights
 
-    cfg.validate()
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     stored, labels_path = run / "labels.json", run / "labels.npz"
     fit_fields = ("epochs", "batch_size", "actor_lr", "critic_lr", "threads")
     labelling = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in fit_fields}
     record = json.dumps({"config": labelling, "grasp_weights": grasp_weights}, sort_keys=True)
-    t0 = time.perf_counter()
     if labels_path.exists() and stored.exists() and stored.read_text() == record:
         with np.load(labels_path, allow_pickle=False) as z:
-            labels = {k: z[k] for k in z.files}
+            return {k: z[k] for k in z.files}
+    labels = collect_labels(cfg, DualBranchGraspPolicy(weights=grasp_weights), progress=progress)
+    partial = run / "labels.partial.npz"
+    np.savez_compressed(partial, **labels)
+    os.replace(partial, labels_path)  # a stopped run never leaves half a file
+    stored.write_text(record)
+    return labels
+
+
+def _label_summary(r: np.ndarray, cfg: PushTeacherConfig) -> dict:
+    """The card's record of one source's labels (mixture weights for a mixture source only)."""
+    mixture = cfg.sim().mixture_weights if cfg.scene_family == "mixture" else None
+    return {"family": cfg.scene_family, "mixture_weights": mixture,
+            "pushes": int(len(r)),
+            "seeds": [cfg.seed_start, cfg.seed_start + cfg.episodes],
+            "mean_best_reward": float(r.max(1).mean()) if len(r) else None,
+            "mean_reward": float(r.mean()) if len(r) else None,
+            "no_direction_helps": int((r.max(1) == 0).sum()) if len(r) else 0}
+
+
+def run_push_teacher(grasp_weights: str, out: str, cfg: PushTeacherConfig, run_dir: str,
+                     command: str = "", progress: bool = True,
+                     sources: list[tuple[str, int, int]] | None = None) -> dict:
+    """Label pushes against the grasp agent in grasp_weights, fit push nets, write out + model
+    card. sources, (family, episodes, seed_start) each, label several families into one fit
+    (cfg's own family, episodes and seed start when None; cfg's mixture weights apply to a
+    mixture source only); each is kept in its own folder of
+    run_dir and reused when rerun with the same config (the fit alone takes minutes)."""
+    from pushgrasp.models.push import PushNets
+    from pushgrasp.weights import load_card, save_weights
+
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    if sources is None:
+        cfgs, runs = [cfg.validate()], [Path(run_dir)]
     else:
-        grasp = DualBranchGraspPolicy(weights=grasp_weights)
-        labels = collect_labels(cfg, grasp, progress=progress)
-        partial = run / "labels.partial.npz"
-        np.savez_compressed(partial, **labels)
-        os.replace(partial, labels_path)  # a stopped run never leaves half a file
-        stored.write_text(record)
+        cfgs = [dataclasses.replace(cfg, scene_family=f, episodes=n, seed_start=s,
+                                    mixture_weights=cfg.mixture_weights if f == "mixture"
+                                    else None).validate() for f, n, s in sources]
+        runs = [Path(run_dir) / f"{c.scene_family}-{c.seed_start}-{c.episodes}" for c in cfgs]
+    t0 = time.perf_counter()
+    parts = [_source_labels(c, grasp_weights, r, progress) for c, r in zip(cfgs, runs)]
+    labels = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     collect_s = time.perf_counter() - t0
     torch.manual_seed(cfg.seed)
     nets = PushNets()
     fit = fit_push_nets(nets, labels, cfg)
-    r = labels["reward"]
-    data = {"pushes": int(len(r)), "seeds": [cfg.seed_start, cfg.seed_start + cfg.episodes],
-            "mean_best_reward": float(r.max(1).mean()) if len(r) else None,
-            "mean_reward": float(r.mean()) if len(r) else None,
-            "no_direction_helps": int((r.max(1) == 0).sum()) if len(r) else 0}
+    data = _label_summary(labels["reward"], cfgs[0])
+    if sources is not None:
+        data = {k: v for k, v in data.items() if k not in ("family", "seeds", "mixture_weights")}
+        data["sources"] = [_label_summary(p["reward"], c) for p, c in zip(parts, cfgs)]
     card = {
         "name": "push_teacher",
         "architecture": "PushNets (AngleActor → [sinφ, cosφ] + twin AngleCritic)",
-        "stage": "push agent started from a lookahead teacher's labels (stage 3a, ours): TD3 "
-                 "with γ = 0 on the proposals that pass the gate after each of "
-                 f"{cfg.directions} trial directions",
+        "stage": "push agent fitted to a lookahead teacher's labels (stage 3a, ours): TD3 "
+                 "with γ = 0 on " + ("whether the next grasp holds" if cfg.label == "grasp"
+                                     else "the proposals that pass the gate")
+                 + f" after each of {cfg.directions} trial directions",
         "parameters": int(sum(p.numel() for p in nets.parameters())),
         "grasp_weights": grasp_weights, "grasp_card": load_card(grasp_weights) or None,
-        "push_teacher_config": dataclasses.asdict(cfg), "sim_config": dataclasses.asdict(cfg.sim()),
+        "push_teacher_config": dataclasses.asdict(cfg),
+        "sim_config": dataclasses.asdict(cfgs[0].sim()),
         "data": data, "metrics": {"fit": fit}, "wall_s": time.perf_counter() - t0,
         "label_s": collect_s, "command": command, "run_dir": run_dir,
     }
