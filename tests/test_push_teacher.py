@@ -139,3 +139,10 @@ def test_the_grasp_label_executes_the_next_grasp_on_each_copy():
 def test_an_unknown_teacher_label_is_refused():
     with pytest.raises(ConfigError, match="label"):
         PushTeacherConfig(label="reward").validate()
+
+
+def test_the_teacher_refuses_the_held_out_family_and_test_seeds():
+    with pytest.raises(ConfigError, match="held-out"):
+        PushTeacherConfig(scene_family="novel-heldout").validate()
+    with pytest.raises(ConfigError, match="seed"):
+        PushTeacherConfig(seed_start=1_000_000).validate()
