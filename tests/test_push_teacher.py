@@ -105,7 +105,8 @@ def test_several_sources_are_labelled_apart_and_fitted_together(tmp_path, monkey
                 "reward": np.full((1, 8), 0.5), "seed": np.array([cfg.seed_start])}
 
     monkeypatch.setattr(pt, "collect_labels", fake_labels)
-    cfg = PushTeacherConfig(epochs=1, mixture_weights=(0.1, 0.15, 0.25, 0.25, 0.25, 0.0))
+    cfg = PushTeacherConfig(epochs=1, threads=0,  # 0: leave torch's thread count as it is
+                            mixture_weights=(0.1, 0.15, 0.25, 0.25, 0.25, 0.0))
     sources = [("shape-clusters", 3, 800_000), ("mixture", 2, 800_100)]
     out = tmp_path / "push.safetensors"
     pt.run_push_teacher(grasp, str(out), cfg, str(tmp_path / "run"),

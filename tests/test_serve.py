@@ -117,6 +117,17 @@ def _post_head(path: str, length: int, token: str = TOKEN) -> bytes:
             f"Content-Type: application/json\r\nContent-Length: {length}\r\n\r\n").encode()
 
 
+def _close(a, b, rel: float = 1e-5) -> bool:
+    """JSON values equal, floats to a relative rel (CPUs differ in float rounding)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_close(a[k], b[k], rel) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_close(x, y, rel) for x, y in zip(a, b))
+    if isinstance(a, float) or isinstance(b, float):
+        return a == pytest.approx(b, rel=rel, abs=1e-9)
+    return a == b
+
+
 def _still_answers(client) -> None:
     d = client.decide(heightmap=np.zeros((100, 100), np.float32))
     assert d.primitive in ("grasp", "push")
@@ -126,7 +137,8 @@ def _still_answers(client) -> None:
 def test_a_round_trip_gives_act_s_json_and_the_policy_s_decision(server, client):
     depth, k, pose = _example()
     decision = client.decide(depth=depth, intrinsics=k, pose=pose)
-    assert client.last_json == json.loads((EXAMPLE / "decision.json").read_text())
+    # the stored decision was written on another CPU: floats agree to rounding, the rest exactly
+    assert _close(client.last_json, json.loads((EXAMPLE / "decision.json").read_text()))
     projection = heightmap_from_depth(load_depth(EXAMPLE / "depth.png"),
                                       load_intrinsics(EXAMPLE / "K.json"),
                                       load_pose(EXAMPLE / "T.json"))

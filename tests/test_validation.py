@@ -383,7 +383,7 @@ def test_every_training_option_has_a_help_string():
     parsers = {name: commands[name] for name in ("collect", "pretrain", "pipeline", "train-vpg")}
     parsers.update({f"train {stage}": p for stage, p in _subparsers(commands["train"]).items()})
     assert set(parsers) == {"collect", "pretrain", "pipeline", "train-vpg", "train grasp",
-                            "train push"}
+                            "train push", "train push-teacher"}
     for name, parser in parsers.items():
         bare = [a.option_strings[-1] for a in parser._actions if not (a.help or "").strip()]
         assert not bare, f"{name}: {bare} have no help"

@@ -64,7 +64,8 @@ def card_limitations(card: dict) -> list[str]:
                    f"({1000 * ws / n:g} mm/pixel); another heightmap_size or workspace_size "
                    f"needs resampling or retraining.")
     if sim.get("block_min_side") and sim.get("block_max_side"):
-        sources = (card.get("data") or {}).get("sources") or []  # a fit of several families
+        data = card.get("data")  # a dict of label sources for a fit of several families
+        sources = (data.get("sources") if isinstance(data, dict) else None) or []
         families = list(dict.fromkeys(s["family"] for s in sources)) or [
             sim.get("scene_family") or "pile"]
         family = "', '".join(families)
