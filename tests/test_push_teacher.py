@@ -147,3 +147,15 @@ def test_the_teacher_refuses_the_held_out_family_and_test_seeds():
         PushTeacherConfig(scene_family="novel-heldout").validate()
     with pytest.raises(ConfigError, match="seed"):
         PushTeacherConfig(seed_start=1_000_000).validate()
+
+
+def test_a_push_that_ends_the_episode_scores_0_under_the_grasp_label():
+    cfg = PushTeacherConfig(objects=1, scene_family="pile", directions=2, candidates=2,
+                            label="grasp")
+    env = ClutterEnv(sim=cfg.sim())
+    obs, info = env.reset(seed=3)
+    env.max_actions = 1  # the push is the episode's last action
+    grasp = DualBranchGraspPolicy()
+    grasp.reset(3)
+    _, r, _ = label_push(env, obs, info, grasp.decide(obs["heightmap"]).pixel, grasp, cfg)
+    assert np.array_equal(r, [0.0, 0.0])

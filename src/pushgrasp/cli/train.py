@@ -273,7 +273,11 @@ def _add_train_push_teacher(stages, formatter_class) -> None:
     u = PushTeacherConfig()
     s = stages.add_parser("push-teacher", help="fit the push agent to a lookahead teacher's "
                                                "labels (PushTeacherConfig)",
-                          formatter_class=formatter_class)
+                          formatter_class=formatter_class,
+                          epilog="The shipped push agent: --label shape-clusters:300 --label "
+                                 "shape-clusters:400:800300 --label mixture:100 --label "
+                                 "packed:60 --mixture 0.1,0.15,0.25,0.25,0.25,0 --set "
+                                 "label=grasp (docs/training.md).")
     s.add_argument("--label", action="append", required=True, metavar="FAMILY:EPISODES[:SEED]",
                    help="training scenes to label: a family, a number of episodes and the first "
                         f"seed (default {u.seed_start}); repeat to fit several families at once")

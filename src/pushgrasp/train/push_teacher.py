@@ -119,7 +119,7 @@ def next_grasp_holds(trial, grasp, hm: np.ndarray, info: dict, cfg: PushTeacherC
 
 def label_push(env, obs, info, pixel, grasp, cfg: PushTeacherConfig):
     """(φ_k, r_k, action_k) for every teacher direction k of a push from `pixel`: each is
-    executed on a copy of env and scored by the proposals that pass the gate afterwards."""
+    executed on a copy of env and scored by cfg.label (0 if a block left the table)."""
     from pushgrasp.agents.base import make_action
     from pushgrasp.agents.system import keep_on_table, push_start
 
@@ -129,7 +129,9 @@ def label_push(env, obs, info, pixel, grasp, cfg: PushTeacherConfig):
         turned = keep_on_table(pixel, float(phi), env.sim_cfg, np.asarray(obs["heightmap"]))
         action = make_action(1, push_start(np.asarray(obs["heightmap"]), pixel, turned), turned)
         trial = copy.deepcopy(env)
-        after, _, _, _, after_info = trial.step(action)
+        after, _, term, trunc, after_info = trial.step(action)
+        if cfg.label == "grasp" and (term or trunc):
+            continue  # the push ended the episode: no grasp follows it, the label stays 0
         if after_info["lost"] == info["lost"]:
             rewards[k] = (next_grasp_holds(trial, grasp, after["heightmap"], after_info, cfg)
                           if cfg.label == "grasp" else
