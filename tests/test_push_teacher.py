@@ -157,5 +157,5 @@ def test_a_push_that_ends_the_episode_scores_0_under_the_grasp_label():
     env.max_actions = 1  # the push is the episode's last action
     grasp = DualBranchGraspPolicy()
     grasp.reset(3)
-    _, r, _ = label_push(env, obs, info, grasp.decide(obs["heightmap"]).pixel, grasp, cfg)
-    assert np.array_equal(r, [0.0, 0.0])
+    _, r, actions = label_push(env, obs, info, grasp.decide(obs["heightmap"]).pixel, grasp, cfg)
+    assert np.array_equal(r, [0.0, 0.0]) and len(actions) == 2  # one action per direction

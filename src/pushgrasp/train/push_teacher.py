@@ -129,6 +129,7 @@ def label_push(env, obs, info, pixel, grasp, cfg: PushTeacherConfig):
         turned = keep_on_table(pixel, float(phi), env.sim_cfg, np.asarray(obs["heightmap"]))
         action = make_action(1, push_start(np.asarray(obs["heightmap"]), pixel, turned), turned)
         trial = copy.deepcopy(env)
+        actions.append(action)
         after, _, term, trunc, after_info = trial.step(action)
         if cfg.label == "grasp" and (term or trunc):
             continue  # the push ended the episode: no grasp follows it, the label stays 0
@@ -137,7 +138,6 @@ def label_push(env, obs, info, pixel, grasp, cfg: PushTeacherConfig):
                           if cfg.label == "grasp" else
                           passing_proposals(grasp, after["heightmap"], cfg.threshold,
                                             cfg.candidates) / cfg.candidates)
-        actions.append(action)
     return phis, rewards, actions
 
 
