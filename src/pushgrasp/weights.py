@@ -19,6 +19,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from pushgrasp.config import BOX_FAMILIES
+
 SHIPPED_DIR = Path(__file__).resolve().parent / "weights"
 
 
@@ -73,8 +75,8 @@ def card_limitations(card: dict) -> list[str]:
         if {"dense", "mixture"} & set(families) and sim.get("dense_max_side"):
             top = max(top, sim["dense_max_side"])
         mixes = [s.get("mixture_weights") for s in sources] or [sim.get("mixture_weights")]
-        boxes_only = set(families) <= {"pile", "dense", "packed", "tight", "mixture"} and not any(
-            m and any(m[4:]) for m in mixes)  # a mixture's last weights: shapes and novel
+        boxes_only = set(families) <= {*BOX_FAMILIES, "mixture"} and not any(
+            m and any(m[len(BOX_FAMILIES):]) for m in mixes)  # no weight on shapes or novel
         kind = "boxes" if boxes_only else "objects"
         out.append(f"Trained on '{family}' scenes of {sim.get('num_objects', '?')} {kind} with "
                    f"sides {100 * sim['block_min_side']:g}-{100 * top:g} cm "

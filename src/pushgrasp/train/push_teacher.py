@@ -101,10 +101,11 @@ def passing_proposals(grasp, hm: np.ndarray, threshold: float, candidates: int) 
 
 
 def next_grasp_holds(trial, grasp, hm: np.ndarray, info: dict, cfg: PushTeacherConfig) -> float:
-    """1.0 if the grasp the gate would make on hm (the first proposal if it passes, else the
-    passing one of highest Q among up to cfg.candidates, face alignment trusted as the full
-    system trusts it) succeeds when executed on `trial` without losing a block, else 0.0 (also
-    when none passes: the full system would push again)."""
+    """1.0 if a gate-like grasp on hm (the first proposal if it passes, else the passing one of
+    highest Q among up to cfg.candidates, face alignment trusted as the full system trusts it)
+    succeeds when executed on `trial` without losing a block, else 0.0 (also when none passes).
+    The full system's own best response holds its alternatives to max(τ,
+    ALTERNATIVE_THRESHOLD); this label holds them to τ, as the shipped agent's labels did."""
     from pushgrasp.agents.base import make_action
     from pushgrasp.agents.system import further_proposals, passes_gate
 
