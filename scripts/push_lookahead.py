@@ -25,11 +25,23 @@ from pushgrasp.env import ClutterEnv
 from pushgrasp.train.push_teacher import PushTeacherConfig, label_push
 
 
-def teacher_push(env, obs, info, pixel, grasp, directions: int):
-    """The teacher's push (train/push_teacher.label_push): the best of `directions` trials."""
-    _, rewards, actions = label_push(env, obs, info, pixel, grasp,
-                                     PushTeacherConfig(directions=directions))
-    return actions[int(np.argmax(rewards))]
+def teacher_push(env, obs, info, pixel, grasp, directions: int, label: str = "gate",
+                 pixels: int = 1, grasps: int = 1):
+    """The teacher's push (train/push_teacher.label_push): the best of `directions` trials,
+    scored by `label` (PushTeacherConfig.label), from the proposed pixel and, with pixels > 1,
+    from the next pixels - 1 distinct proposals of the grasp agent too (the first best wins)."""
+    from pushgrasp.agents.system import further_proposals
+
+    starts = [tuple(int(x) for x in pixel)]
+    starts += [tuple(int(x) for x in d.pixel)
+               for d in further_proposals(grasp, obs["heightmap"], list(starts), pixels - 1)]
+    cfg = PushTeacherConfig(directions=directions, label=label, grasps=grasps)
+    best, best_action = -1.0, None
+    for start in starts:
+        _, rewards, actions = label_push(env, obs, info, start, grasp, cfg)
+        if rewards.max() > best:
+            best, best_action = float(rewards.max()), actions[int(np.argmax(rewards))]
+    return best_action
 
 
 def main() -> None:
@@ -37,13 +49,19 @@ def main() -> None:
     p.add_argument("--family", default="tight")
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--directions", type=int, default=8, help="0: the shipped push agent's")
+    p.add_argument("--label", default="gate", choices=("gate", "grasp"),
+                   help="how the teacher scores a direction (train/push_teacher.py)")
+    p.add_argument("--seed", type=int, default=VALIDATION_SEED_START)
+    p.add_argument("--grasps", type=int, default=1, help="with --label grasp: grasps scored")
+    p.add_argument("--pixels", type=int, default=1,
+                   help="the teacher also pushes from the next PIXELS - 1 grasp proposals' pixels")
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = SimConfig(scene_family=args.family).validate()
     policy = registry.build("full", sim=cfg)
     env = ClutterEnv(sim=cfg)
     total = dict(successes=0, actions=0, grasps=0, pushes=0, lost=0)
-    for seed in range(VALIDATION_SEED_START, VALIDATION_SEED_START + args.episodes):
+    for seed in range(args.seed, args.seed + args.episodes):
         policy.reset(seed)
         obs, info = env.reset(seed=seed)
         done = not info["blocks"]["ids"].size
@@ -51,7 +69,8 @@ def main() -> None:
             action = policy.act(obs, info)
             d = policy.last_decision
             if d["choice"] == "push" and args.directions:
-                action = teacher_push(env, obs, info, d["pixel"], policy.grasp, args.directions)
+                action = teacher_push(env, obs, info, d["pixel"], policy.grasp, args.directions,
+                                      args.label, args.pixels, args.grasps)
             obs, _, term, trunc, info = env.step(action)
             done = term or trunc
         for k in total:

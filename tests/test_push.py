@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -233,3 +235,89 @@ def test_a_push_that_would_carry_a_row_off_the_table_is_turned_and_keeps_every_b
     assert phi != 0.0 and not carries_off(hm, push_start(hm, pixel, phi), phi, env.sim_cfg)
     _, _, _, _, info = env.step(make_action(1, push_start(hm, pixel, phi), phi))
     assert info["lost"] == 0
+
+
+class StubPushNets:
+    """A push agent whose actor answers `actor_phi` and whose critic rates a direction by how
+    close it is to `best_phi`, at most `peak`."""
+
+    def __init__(self, actor_phi: float, best_phi: float, peak: float = 1.0):
+        self.actor_phi, self.best_phi, self.peak = actor_phi, best_phi, peak
+
+    def direction(self, patch):
+        return self.actor_phi, np.array([np.sin(self.actor_phi), np.cos(self.actor_phi)])
+
+    def value(self, patch, phi):
+        return self.peak * (1 + np.cos(phi - self.best_phi)) / 2
+
+
+def test_with_push_directions_the_critic_picks_the_push_direction():
+    obs, info = {"heightmap": np.zeros((100, 100), np.float32)}, {}
+    actor_only = FullSystemPolicy(StubGrasp(0.1), StubPushNets(0.0, np.pi / 2), 0.7)
+    assert float(actor_only.act(obs, info)["angle"][0]) == pytest.approx(0.0, abs=1e-6)
+    critic = FullSystemPolicy(StubGrasp(0.1), StubPushNets(0.0, np.pi / 2), 0.7,
+                              push_directions=8)
+    action = critic.act(obs, info)
+    assert action["primitive"] == 1
+    assert float(action["angle"][0]) == pytest.approx(np.pi / 2, abs=1e-6)
+    assert critic.last_decision["phi_actor"] == 0.0
+    assert critic.last_decision["push_value"] == pytest.approx(1.0)
+
+
+def test_a_push_below_the_push_floor_is_declined_unless_the_fingers_are_blocked():
+    obs, info = {"heightmap": np.zeros((100, 100), np.float32)}, {}
+    weak = StubPushNets(0.0, 0.0, peak=0.4)
+    declined = FullSystemPolicy(StubGrasp(0.1), weak, 0.7, push_floor=0.5)
+    assert declined.act(obs, info)["primitive"] == 0 and declined.last_decision["declined"]
+    assert FullSystemPolicy(StubGrasp(0.1), weak, 0.7, push_floor=0.3).act(
+        obs, info)["primitive"] == 1  # the push's 0.4 reaches the floor
+
+    class Blocked(StubGrasp):
+        def decide(self, hm, explore=False, also_avoid=(), radius=None, reuse=False):
+            return dataclasses.replace(super().decide(hm, explore, also_avoid, radius, reuse),
+                                       clear=False)
+
+    blocked = FullSystemPolicy(Blocked(0.1), weak, 0.7, push_floor=0.5, alternatives=0)
+    assert blocked.act(obs, info)["primitive"] == 1  # a grasp that cannot close is no option
+
+
+@pytest.mark.parametrize("field, value", [("push_directions", -1), ("push_floor", 1.5),
+                                          ("push_pixels", 0)])
+def test_bad_push_choice_options_are_refused_by_name(field, value):
+    with pytest.raises(ValueError, match=field):
+        FullSystemPolicy(StubGrasp(0.5), PushNets(), **{field: value})
+
+
+class PatchStubGrasp(RankedStubGrasp):
+    """Ranked proposals whose patches hold their own rank, so a critic can tell them apart."""
+
+    def decide(self, hm, explore=False, also_avoid=(), radius=None, reuse=False):
+        d = super().decide(hm, explore, also_avoid, radius, reuse)
+        rank = next(i for i, (p, _) in enumerate(self.proposals) if np.array_equal(p, d.pixel))
+        return dataclasses.replace(d, patch=np.full((24, 24), rank, np.float32))
+
+
+class RankCritic(StubPushNets):
+    """Rates a push by the rank its patch holds: `values[rank]`, whatever the direction."""
+
+    def __init__(self, values):
+        super().__init__(0.0, 0.0)
+        self.values = values
+
+    def value(self, patch, phi):
+        return self.values[int(patch[0, 0])]
+
+
+def test_with_push_pixels_the_push_starts_at_the_proposal_the_critic_rates_highest():
+    obs = {"heightmap": np.zeros((100, 100), np.float32)}
+    ranked = [((50, 50), 0.2), ((70, 30), 0.3), ((20, 20), 0.1)]
+    one = FullSystemPolicy(PatchStubGrasp(ranked), RankCritic([0.2, 0.9, 0.5]), 0.7)
+    assert tuple(one.act(obs, {})["pixel"]) == (50, 50)  # the paper's push: the first pixel
+    three = FullSystemPolicy(PatchStubGrasp(ranked), RankCritic([0.2, 0.9, 0.5]), 0.7,
+                             push_pixels=3)
+    action = three.act(obs, {})
+    assert action["primitive"] == 1 and tuple(action["pixel"]) == (70, 30)
+    assert tuple(three.last_decision["pixel"]) == (50, 50)  # the grasp the gate judged
+    tie = FullSystemPolicy(PatchStubGrasp(ranked), RankCritic([0.5, 0.5, 0.5]), 0.7,
+                           push_pixels=3)
+    assert tuple(tie.act(obs, {})["pixel"]) == (50, 50)

@@ -159,3 +159,26 @@ def test_a_push_that_ends_the_episode_scores_0_under_the_grasp_label():
     grasp.reset(3)
     _, r, actions = label_push(env, obs, info, grasp.decide(obs["heightmap"]).pixel, grasp, cfg)
     assert np.array_equal(r, [0.0, 0.0]) and len(actions) == 2  # one action per direction
+
+
+def test_the_grasp_label_over_two_grasps_counts_the_share_that_hold():
+    cfg = PushTeacherConfig(objects=2, scene_family="pile", directions=4, candidates=2,
+                            label="grasp", grasps=2)
+    env = ClutterEnv(sim=cfg.sim())
+    obs, info = env.reset(seed=3)
+    grasp = DualBranchGraspPolicy()
+    grasp.reset(3)
+    _, r, _ = label_push(env, obs, info, grasp.decide(obs["heightmap"]).pixel, grasp, cfg)
+    assert set(np.unique(r)) <= {0.0, 0.5, 1.0}
+    assert r.max() == 1.0  # two blocks on the table: after some push both grasps hold
+    one = PushTeacherConfig(objects=1, scene_family="pile", directions=4, candidates=2,
+                            label="grasp", grasps=2)
+    env = ClutterEnv(sim=one.sim())
+    obs, info = env.reset(seed=3)
+    _, r, _ = label_push(env, obs, info, grasp.decide(obs["heightmap"]).pixel, grasp, one)
+    assert r.max() == 0.5  # one block: the episode ends after its grasp, one of two counted
+
+
+def test_a_grasp_horizon_below_one_is_refused():
+    with pytest.raises(ConfigError, match="grasps"):
+        PushTeacherConfig(grasps=0).validate()

@@ -27,7 +27,9 @@ GRASP_OPTIONS = ("epsilon", "angle_noise", "avoid_failed", "avoid_radius", "mask
                  "clearance", "align", "partial_faces", "jaw_check", "local_forget", "clean_jaw",
                  "slopes", "near_aligned", "explore_clearance", "runtime")
 """Options of the dual-branch grasp agent (agents/grasp.py's DualBranchGraspPolicy)."""
-FULL_OPTIONS = ("threshold", "alternatives", "trust_aligned", *GRASP_OPTIONS)
+FULL_OPTIONS = ("threshold", "alternatives", "trust_aligned", "push_directions", "push_floor",
+                "push_pixels", "max_consecutive_pushes",
+                *GRASP_OPTIONS)
 """Options of the full system (agents/system.py's build)."""
 VPG_OPTIONS = ("avoid_failed", "avoid_radius")
 

@@ -220,7 +220,8 @@ class FullSystemPolicy:
     def __init__(self, grasp_policy, push_nets, threshold: float = DEFAULT_THRESHOLD,
                  push_noise: float = 0.0,
                  max_consecutive_pushes: int = 3,
-                 alternatives: int = GATE_ALTERNATIVES, trust_aligned: bool = True):
+                 alternatives: int = GATE_ALTERNATIVES, trust_aligned: bool = True,
+                 push_directions: int = 0, push_floor: float = 0.0, push_pixels: int = 1):
         if not 0.0 <= float(threshold) <= 1.0:
             raise ConfigError(f"threshold τ must be within [0, 1], got {threshold}")
         self.grasp = grasp_policy
@@ -233,6 +234,15 @@ class FullSystemPolicy:
             raise ConfigError(f"alternatives must be ≥ 0, got {alternatives}")
         self.alternatives = int(alternatives)
         self.trust_aligned = bool(trust_aligned)
+        if int(push_directions) < 0:
+            raise ConfigError(f"push_directions must be ≥ 0, got {push_directions}")
+        self.push_directions = int(push_directions)
+        if not 0.0 <= float(push_floor) <= 1.0:
+            raise ConfigError(f"push_floor must be within [0, 1], got {push_floor}")
+        self.push_floor = float(push_floor)
+        if int(push_pixels) < 1:
+            raise ConfigError(f"push_pixels must be ≥ 1, got {push_pixels}")
+        self.push_pixels = int(push_pixels)
         self._pushes_in_row = 0
         self._before_push: np.ndarray | None = None
         self.rng = np.random.default_rng(0)
@@ -261,6 +271,34 @@ class FullSystemPolicy:
                 best = dataclasses.replace(d, alternative=len(offered) - 1)
         return best or first
 
+    def _rated_direction(self, patch) -> tuple[float, float | None, float]:
+        """(φ, its critic value or None, the actor's φ) for a push at this patch: the actor's
+        direction, or with ``push_directions`` the one the push critic rates highest of the
+        actor's and that many evenly spaced ones. The value is computed only when a rule uses
+        it."""
+        phi, _ = self.push.direction(patch)
+        if not (self.push_directions or self.push_floor > 0 or self.push_pixels > 1):
+            return phi, None, phi
+        candidates = [phi] if not self.push_directions else [
+            phi, *np.linspace(-np.pi, np.pi, self.push_directions, endpoint=False)]
+        values = [self.push.value(patch, float(c)) for c in candidates]
+        best = int(np.argmax(values))
+        return float(candidates[best]), float(values[best]), phi
+
+    def _push_choice(self, hm, d: GraspDecision, explore: bool):
+        """(pixel, φ, value, the actor's φ) of the push: from d's pixel, or with ``push_pixels``
+        from whichever of d and the next push_pixels − 1 proposals the push critic rates highest
+        (the first on a tie); exploration noise on the direction."""
+        pixel, (phi, value, phi_actor) = d.pixel, self._rated_direction(d.patch)
+        offered = [tuple(int(x) for x in d.pixel)]
+        for other in further_proposals(self.grasp, hm, offered, self.push_pixels - 1):
+            rated = self._rated_direction(other.patch)
+            if rated[1] > value:
+                pixel, (phi, value, phi_actor) = other.pixel, rated
+        if explore and self.push_noise > 0:
+            phi = float(np.angle(np.exp(1j * (phi + self.rng.normal(0, self.push_noise)))))
+        return pixel, phi, value, phi_actor
+
     def act(self, obs: dict, info: dict, explore: bool = False) -> dict:
         if not isinstance(obs, dict) or "heightmap" not in obs:
             raise ValueError("observation must be a dict with a 'heightmap' array")
@@ -284,18 +322,22 @@ class FullSystemPolicy:
                     "alternative": d.alternative}
         forced = self._pushes_in_row >= self.max_consecutive_pushes
         decision["clear"] = d.clear
-        if passes_gate(d, self.threshold, self.trust_aligned) or forced:
+        push = None
+        if not (passes_gate(d, self.threshold, self.trust_aligned) or forced):
+            push = self._push_choice(hm, d, explore)
+            decision["push_value"] = push[2]
+            if push[2] is not None and push[2] < self.push_floor and d.clear is not False:
+                push, decision["declined"] = None, True  # the push would not earn its action
+        if push is None:
             self._pushes_in_row = 0
             decision.update(choice="grasp", phi=None, forced=forced)
             action = make_action(0, d.pixel, d.theta)
         else:
-            phi, _ = self.push.direction(d.patch)
-            if explore and self.push_noise > 0:
-                phi = float(np.angle(np.exp(1j * (phi + self.rng.normal(0, self.push_noise)))))
-            phi_actor = phi
-            phi = keep_on_table(d.pixel, phi, self.cfg, np.asarray(hm))
-            start = push_start(np.asarray(hm), d.pixel, phi)
-            decision.update(choice="push", phi=phi, phi_actor=phi_actor, push_from=start)
+            pixel, phi, _, phi_actor = push
+            phi = keep_on_table(pixel, phi, self.cfg, np.asarray(hm))
+            start = push_start(np.asarray(hm), pixel, phi)
+            decision.update(choice="push", phi=phi, phi_actor=phi_actor, push_from=start,
+                            push_pixel=pixel)
             action = make_action(1, start, phi)
             self._pushes_in_row += 1
             self._before_push = np.array(hm, dtype=np.float32)
@@ -306,7 +348,8 @@ class FullSystemPolicy:
 
 def build(weights, grasp_weights, threshold: float = DEFAULT_THRESHOLD,
           alternatives: int = GATE_ALTERNATIVES, runtime: str = "onnx", trust_aligned: bool = True,
-          **kw) -> FullSystemPolicy:
+          push_directions: int = 0, push_floor: float = 0.0, push_pixels: int = 1,
+          max_consecutive_pushes: int = 3, **kw) -> FullSystemPolicy:
     """Registry builder: the push agent's weights and the grasp agent's it was trained against
     (agents/registry.py's spec supplies the shipped defaults)."""
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
@@ -318,4 +361,6 @@ def build(weights, grasp_weights, threshold: float = DEFAULT_THRESHOLD,
     load_weights(nets, weights)
     nets.eval()
     return FullSystemPolicy(grasp, nets, threshold=threshold, alternatives=alternatives,
-                            trust_aligned=trust_aligned)
+                            trust_aligned=trust_aligned, push_directions=push_directions,
+                            push_floor=push_floor, push_pixels=push_pixels,
+                            max_consecutive_pushes=max_consecutive_pushes)

@@ -59,7 +59,12 @@ class PushTeacherConfig:
     label: str = "gate"
     """What scores a trial push: "gate", the share of proposals that pass the gate afterwards;
     "grasp", whether the full system's next grasp there (its gate's best passing proposal,
-    executed on the copy) succeeds: R_push (Eq. 3) over one grasp instead of three."""
+    executed on the copy) succeeds: R_push (Eq. 3) over one grasp instead of three (or over
+    `grasps`)."""
+    grasps: int = 1
+    """With the "grasp" label: the label is the share of up to this many gate-chosen grasps in a
+    row that hold after the push, stopping at the first that fails or where none passes (1: the
+    next grasp alone; 3: Eq. 3's horizon). More than one rewards a push that frees several."""
     randomize_physics: bool = True
     """Label under per-episode randomised physics, like every other stage."""
     epochs: int = 40
@@ -81,6 +86,8 @@ class PushTeacherConfig:
                               f"{self.directions})")
         if self.label not in ("gate", "grasp"):
             raise ConfigError(f"push teacher: label must be 'gate' or 'grasp', got {self.label!r}")
+        if self.grasps < 1:
+            raise ConfigError(f"push teacher: grasps must be ≥ 1, got {self.grasps}")
         if self.epochs <= 0 or self.batch_size <= 0:
             raise ConfigError("push teacher: epochs and batch_size must be positive")
         check_training_seeds(self.seed_start, self.episodes)
@@ -104,18 +111,26 @@ def next_grasp_holds(trial, grasp, hm: np.ndarray, info: dict, cfg: PushTeacherC
     """1.0 if a gate-like grasp on hm (the first proposal if it passes, else the passing one of
     highest Q among up to cfg.candidates, face alignment trusted as the full system trusts it)
     succeeds when executed on `trial` without losing a block, else 0.0 (also when none passes).
-    The full system's own best response holds its alternatives to max(τ,
+    With cfg.grasps > 1, the share of that many such grasps in a row that hold, each on the
+    heightmap the last left, stopping at the first failure. The full system's own best response holds its alternatives to max(τ,
     ALTERNATIVE_THRESHOLD); this label holds them to τ, as the shipped agent's labels did."""
     from pushgrasp.agents.base import make_action
     from pushgrasp.agents.system import further_proposals, passes_gate
 
-    proposals = list(further_proposals(grasp, hm, [], cfg.candidates))
-    passing = [d for d in proposals if passes_gate(d, cfg.threshold, trust_aligned=True)]
-    if not passing:
-        return 0.0
-    d = passing[0] if passing[0] is proposals[0] else max(passing, key=lambda d: d.q)
-    _, _, _, _, after = trial.step(make_action(0, d.pixel, d.theta))
-    return float(after["successes"] > info["successes"] and after["lost"] == info["lost"])
+    held = 0
+    for _ in range(cfg.grasps):
+        proposals = list(further_proposals(grasp, hm, [], cfg.candidates))
+        passing = [d for d in proposals if passes_gate(d, cfg.threshold, trust_aligned=True)]
+        if not passing:
+            break
+        d = passing[0] if passing[0] is proposals[0] else max(passing, key=lambda d: d.q)
+        obs, _, term, trunc, after = trial.step(make_action(0, d.pixel, d.theta))
+        if not (after["successes"] > info["successes"] and after["lost"] == info["lost"]):
+            break
+        held, hm, info = held + 1, obs["heightmap"], after
+        if term or trunc:
+            break
+    return held / cfg.grasps
 
 
 def label_push(env, obs, info, pixel, grasp, cfg: PushTeacherConfig):
@@ -255,6 +270,8 @@ def _source_labels(cfg: PushTeacherConfig, grasp_weights: str, run: Path, progre
     stored, labels_path = run / "labels.json", run / "labels.npz"
     fit_fields = ("epochs", "batch_size", "actor_lr", "critic_lr", "threads")
     labelling = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in fit_fields}
+    if labelling["grasps"] == 1:
+        del labelling["grasps"]  # the field came later: labels made before it keep their key
     record = json.dumps({"config": labelling, "grasp_weights": grasp_weights}, sort_keys=True)
     if labels_path.exists() and stored.exists() and stored.read_text() == record:
         with np.load(labels_path, allow_pickle=False) as z:
