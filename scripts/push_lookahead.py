@@ -7,7 +7,9 @@ The full system plays validation scenes (seeds from 900 000). Wherever it pushes
 tries ``--directions`` evenly spaced directions from a copy of the simulator (with the gate's own
 start pixel and edge rule) and keeps the one after which the most distinct proposals of the
 grasp agent (up to 12) pass the gate, a direction that pushed a block off the table scoring 0
-(the labels of train/push_teacher.py, which this script shares). It uses the
+(the labels of train/push_teacher.py, which this script shares). ``--label grasp`` scores a
+direction by whether the next grasp holds (``--grasps 3``: the share of the next 3 that do),
+and ``--pixels 4`` also tries pushes from the next 3 proposals' pixels. It uses the
 simulator, so it is a measure of what a push agent could learn, not a policy for a robot.
 Prints pooled grasp success, action efficiency, pushes and lost blocks per episode.
 """

@@ -107,6 +107,16 @@ def test_every_shape_kind_fits_the_opening_one_way_and_has_volume(kind):
         assert (hi - lo).min() >= 0.01
 
 
+@pytest.mark.parametrize("kind", shapes.SHAPE_KINDS)
+def test_every_kind_at_vpgs_own_dimensions_fits_the_opening_and_spans_them(kind):
+    obj = shapes.BUILDERS[kind](*shapes.VPG_DIMENSIONS[kind])
+    check_object(obj)
+    pts = np.concatenate(placed(obj))
+    extent = np.sort(pts.max(axis=0) - pts.min(axis=0))
+    assert extent[-1] == pytest.approx(0.10 if kind in ("brick", "bar", "prism", "arch")
+                                       else 0.05, abs=1e-6)  # docs/objects.md's table
+
+
 def test_sampling_is_deterministic_per_seed():
     def draw(seed):
         return json.dumps(shapes.sample_shapes(16, np.random.default_rng(seed)))

@@ -37,6 +37,12 @@ With the grasp agent's finger-clearance check on, a proposal for which no pixel 
 grasp (``clear`` False: every finger would land on a neighbour) is pushed whatever Q says: that
 is where a push earns its action, in packed clusters.
 
+Three push choices are options, off by default (measured on validation scenes, where none
+moved action efficiency by more than 0.7 points on shape and box clusters: docs/results.md):
+``push_directions`` lets the push critic pick the direction among the actor's and evenly spaced
+ones, ``push_floor`` grasps instead of pushing when the critic rates the push below it, and
+``push_pixels`` pushes from whichever of the first proposals the critic rates highest.
+
 A push "from the proposed pixel along φ" is executed from just behind the surface that pixel
 lies on (:func:`push_start`): the fingers step back along −φ off the block's top, so that the
 push sweeps the block at the pixel along φ instead of skimming over it. R_push never sees a block

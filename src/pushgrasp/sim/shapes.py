@@ -129,6 +129,16 @@ def _dimensions(kind: str, rng: np.random.Generator) -> tuple:
     raise ValueError(f"unknown shape kind {kind!r}; known: {', '.join(SHAPE_KINDS)}")
 
 
+VPG_DIMENSIONS = {
+    "cube": (0.05,), "brick": (0.10, 0.05, 0.025), "bar": (0.10, 0.05, 0.05),
+    "slab": (0.05, 0.025), "prism": (0.10, 0.05, 0.05),
+    "arch": (0.10, 0.05, 0.05, 0.05, 0.025), "half_cylinder": (0.025, 0.05),
+    "cylinder": (0.0224, 0.05),
+}
+"""VPG's own dimensions of each kind (m; its meshes 0–8.obj, docs/objects.md), as the builders'
+arguments: the arch's half-disc hollow of radius 2.5 cm becomes a 5 × 2.5 cm rectangle."""
+
+
 BUILDERS = {"cube": cube, "brick": brick, "bar": bar, "slab": slab, "prism": prism, "arch": arch,
             "half_cylinder": half_cylinder, "cylinder": cylinder}
 
