@@ -1,5 +1,7 @@
 """The lookahead teacher that starts the push agent (train/push_teacher.py)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -120,6 +122,14 @@ def test_several_sources_are_labelled_apart_and_fitted_together(tmp_path, monkey
     pt.run_push_teacher(grasp, str(out), cfg, str(tmp_path / "run"),
                         progress=False, sources=sources)
     assert len(calls) == 2  # a rerun reuses each source's stored labels
+    moved = tmp_path / "moved.safetensors"  # the same weights elsewhere keep their labels
+    moved.write_bytes(Path(grasp).read_bytes())
+    pt.run_push_teacher(str(moved), str(out), cfg, str(tmp_path / "run"),
+                        progress=False, sources=sources)
+    assert len(calls) == 2
+    pt.run_push_teacher(str(shipped("pretrained")), str(out), cfg, str(tmp_path / "run"),
+                        progress=False, sources=sources[:1])  # other weights: labelled anew
+    assert len(calls) == 3
 
 
 def test_the_grasp_label_executes_the_next_grasp_on_each_copy():

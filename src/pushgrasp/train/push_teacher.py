@@ -112,8 +112,9 @@ def next_grasp_holds(trial, grasp, hm: np.ndarray, info: dict, cfg: PushTeacherC
     highest Q among up to cfg.candidates, face alignment trusted as the full system trusts it)
     succeeds when executed on `trial` without losing a block, else 0.0 (also when none passes).
     With cfg.grasps > 1, the share of that many such grasps in a row that hold, each on the
-    heightmap the last left, stopping at the first failure. The full system's own best response holds its alternatives to max(τ,
-    ALTERNATIVE_THRESHOLD); this label holds them to τ, as the shipped agent's labels did."""
+    heightmap the last left, stopping at the first failure. The full system's own best
+    response holds its alternatives to max(τ, ALTERNATIVE_THRESHOLD); this label holds them to
+    τ, as the shipped agent's labels did."""
     from pushgrasp.agents.base import make_action
     from pushgrasp.agents.system import further_proposals, passes_gate
 
@@ -261,10 +262,13 @@ def parse_source(text: str) -> tuple[str, int, int]:
 
 def _source_labels(cfg: PushTeacherConfig, grasp_weights: str, run: Path, progress: bool) -> dict:
     """One source's labels, kept in run/ as labels.npz and reused when the stage is rerun with
-    the same labelling config and grasp weights (labelling is deterministic per seed)."""
+    the same labelling config and grasp weights (labelling is deterministic per seed). The
+    weights are known by their SHA-256, not their path: retrained weights at the same path are
+    labelled anew, and a moved checkout keeps its labels."""
     import json
 
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
+    from pushgrasp.weights import sha256_file
 
     run.mkdir(parents=True, exist_ok=True)
     stored, labels_path = run / "labels.json", run / "labels.npz"
@@ -272,7 +276,8 @@ def _source_labels(cfg: PushTeacherConfig, grasp_weights: str, run: Path, progre
     labelling = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in fit_fields}
     if labelling["grasps"] == 1:
         del labelling["grasps"]  # the field came later: labels made before it keep their key
-    record = json.dumps({"config": labelling, "grasp_weights": grasp_weights}, sort_keys=True)
+    record = json.dumps({"config": labelling, "grasp_weights_sha256": sha256_file(grasp_weights)},
+                        sort_keys=True)
     if labels_path.exists() and stored.exists() and stored.read_text() == record:
         with np.load(labels_path, allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
