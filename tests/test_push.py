@@ -318,6 +318,7 @@ def test_with_push_pixels_the_push_starts_at_the_proposal_the_critic_rates_highe
     action = three.act(obs, {})
     assert action["primitive"] == 1 and tuple(action["pixel"]) == (70, 30)
     assert tuple(three.last_decision["pixel"]) == (50, 50)  # the grasp the gate judged
+    assert tuple(three.last_decision["push_pixel"]) == (70, 30)
     tie = FullSystemPolicy(PatchStubGrasp(ranked), RankCritic([0.5, 0.5, 0.5]), 0.7,
                            push_pixels=3)
     assert tuple(tie.act(obs, {})["pixel"]) == (50, 50)

@@ -331,7 +331,8 @@ class FullSystemPolicy:
         push = None
         if not (passes_gate(d, self.threshold, self.trust_aligned) or forced):
             push = self._push_choice(hm, d, explore)
-            decision["push_value"] = push[2]
+            if push[2] is not None:
+                decision["push_value"] = push[2]
             if push[2] is not None and push[2] < self.push_floor and d.clear is not False:
                 push, decision["declined"] = None, True  # the push would not earn its action
         if push is None:
@@ -342,8 +343,9 @@ class FullSystemPolicy:
             pixel, phi, _, phi_actor = push
             phi = keep_on_table(pixel, phi, self.cfg, np.asarray(hm))
             start = push_start(np.asarray(hm), pixel, phi)
-            decision.update(choice="push", phi=phi, phi_actor=phi_actor, push_from=start,
-                            push_pixel=pixel)
+            decision.update(choice="push", phi=phi, phi_actor=phi_actor, push_from=start)
+            if pixel is not d.pixel:  # push_pixels chose another proposal's pixel
+                decision["push_pixel"] = pixel
             action = make_action(1, start, phi)
             self._pushes_in_row += 1
             self._before_push = np.array(hm, dtype=np.float32)
