@@ -322,3 +322,21 @@ def test_with_push_pixels_the_push_starts_at_the_proposal_the_critic_rates_highe
     tie = FullSystemPolicy(PatchStubGrasp(ranked), RankCritic([0.5, 0.5, 0.5]), 0.7,
                            push_pixels=3)
     assert tuple(tie.act(obs, {})["pixel"]) == (50, 50)
+
+
+def test_the_full_system_pushes_from_as_many_pixels_as_its_teacher_labelled(tmp_path):
+    import json
+    import shutil
+
+    from pushgrasp.agents.system import build
+    from pushgrasp.weights import card_path, shipped
+
+    grasp = str(shipped("grasp_for_push"))
+    assert build(shipped("push"), grasp).push_pixels == 1  # the shipped agent's teacher: 1
+    weights = tmp_path / "push.safetensors"
+    shutil.copy(shipped("push"), weights)
+    card = json.loads(card_path(shipped("push")).read_text())
+    card["push_teacher_config"]["pixels"] = 3
+    card_path(weights).write_text(json.dumps(card))
+    assert build(weights, grasp).push_pixels == 3
+    assert build(weights, grasp, push_pixels=1).push_pixels == 1

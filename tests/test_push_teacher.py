@@ -192,3 +192,21 @@ def test_the_grasp_label_over_two_grasps_counts_the_share_that_hold():
 def test_a_grasp_horizon_below_one_is_refused():
     with pytest.raises(ConfigError, match="grasps"):
         PushTeacherConfig(grasps=0).validate()
+
+
+def test_the_teacher_pushes_from_the_next_proposals_pixels_too():
+    from pushgrasp.train.push_teacher import push_sources
+
+    env = ClutterEnv(sim=PushTeacherConfig(objects=3, scene_family="pile").sim())
+    obs, _ = env.reset(seed=3)
+    grasp = DualBranchGraspPolicy()
+    grasp.reset(3)
+    first = grasp.decide(obs["heightmap"])
+    decision = {"pixel": first.pixel, "patch": first.patch}
+    assert len(push_sources(grasp, obs["heightmap"], decision, 1)) == 1
+    sources = push_sources(grasp, obs["heightmap"], decision, 3)
+    pixels = [tuple(int(v) for v in p) for p, _ in sources]
+    assert pixels[0] == tuple(int(v) for v in first.pixel) and len(set(pixels)) == len(pixels) > 1
+    assert all(patch.shape == first.patch.shape for _, patch in sources)
+    with pytest.raises(ConfigError, match="pixels"):
+        PushTeacherConfig(pixels=0).validate()

@@ -356,14 +356,19 @@ class FullSystemPolicy:
 
 def build(weights, grasp_weights, threshold: float = DEFAULT_THRESHOLD,
           alternatives: int = GATE_ALTERNATIVES, runtime: str = "onnx", trust_aligned: bool = True,
-          push_directions: int = 0, push_floor: float = 0.0, push_pixels: int = 1,
+          push_directions: int = 0, push_floor: float = 0.0, push_pixels: int | None = None,
           max_consecutive_pushes: int = 3, **kw) -> FullSystemPolicy:
     """Registry builder: the push agent's weights and the grasp agent's it was trained against
-    (agents/registry.py's spec supplies the shipped defaults)."""
+    (agents/registry.py's spec supplies the shipped defaults). push_pixels None: as many as the
+    push agent's teacher labelled pushes from (its card's push_teacher_config.pixels; 1 for an
+    agent without one), so that it picks among the pixels it learned to rate."""
     from pushgrasp.agents.grasp import DualBranchGraspPolicy
     from pushgrasp.models.push import PushNets
-    from pushgrasp.weights import load_weights
+    from pushgrasp.weights import load_card, load_weights
 
+    if push_pixels is None:
+        teacher = (load_card(weights) or {}).get("push_teacher_config") or {}
+        push_pixels = int(teacher.get("pixels", 1))
     grasp = DualBranchGraspPolicy(weights=grasp_weights, runtime=runtime, **kw)
     nets = PushNets()
     load_weights(nets, weights)

@@ -65,6 +65,10 @@ class PushTeacherConfig:
     """With the "grasp" label: the label is the share of up to this many gate-chosen grasps in a
     row that hold after the push, stopping at the first that fails or where none passes (1: the
     next grasp alone; 3: Eq. 3's horizon). More than one rewards a push that frees several."""
+    pixels: int = 1
+    """Pixels each push is labelled from: the proposed one and the next pixels − 1 distinct
+    proposals of the grasp agent (each its own labelled patch); the best of all is executed.
+    More than one teaches the critic where to push (the full system's ``push_pixels``)."""
     randomize_physics: bool = True
     """Label under per-episode randomised physics, like every other stage."""
     epochs: int = 40
@@ -86,8 +90,9 @@ class PushTeacherConfig:
                               f"{self.directions})")
         if self.label not in ("gate", "grasp"):
             raise ConfigError(f"push teacher: label must be 'gate' or 'grasp', got {self.label!r}")
-        if self.grasps < 1:
-            raise ConfigError(f"push teacher: grasps must be ≥ 1, got {self.grasps}")
+        if self.grasps < 1 or self.pixels < 1:
+            raise ConfigError(f"push teacher: grasps and pixels must be ≥ 1, got {self.grasps}, "
+                              f"{self.pixels}")
         if self.epochs <= 0 or self.batch_size <= 0:
             raise ConfigError("push teacher: epochs and batch_size must be positive")
         check_training_seeds(self.seed_start, self.episodes)
@@ -158,6 +163,16 @@ def label_push(env, obs, info, pixel, grasp, cfg: PushTeacherConfig):
     return phis, rewards, actions
 
 
+def push_sources(grasp, hm: np.ndarray, decision: dict, pixels: int) -> list:
+    """(pixel, patch) of the gate's proposed push and of the next pixels − 1 distinct proposals
+    of the grasp agent on hm (its memory untouched): where the teacher tries pushes from."""
+    from pushgrasp.agents.system import further_proposals
+
+    offered = [tuple(int(x) for x in decision["pixel"])]
+    return [(decision["pixel"], decision["patch"])] + [
+        (d.pixel, d.patch) for d in further_proposals(grasp, hm, offered, pixels - 1)]
+
+
 def collect_labels(cfg: PushTeacherConfig, grasp_policy, progress: bool = True) -> dict:
     """Play cfg.episodes training scenes with the full system, the teacher choosing every push;
     return the labels: patch (N, P, P) float32, phi (N, K), reward (N, K), seed (N,)."""
@@ -180,14 +195,16 @@ def collect_labels(cfg: PushTeacherConfig, grasp_policy, progress: bool = True) 
             action = system.act(obs, info)
             d = system.last_decision
             if d["choice"] == "push":
-                phi, r, actions = label_push(env, obs, info, d["pixel"], system.grasp, cfg)
-                best = int(np.argmax(r))
-                action = actions[best]
+                best = -1.0
+                for pixel, patch in push_sources(system.grasp, obs["heightmap"], d, cfg.pixels):
+                    phi, r, actions = label_push(env, obs, info, pixel, system.grasp, cfg)
+                    if r.max() > best:
+                        best, action = float(r.max()), actions[int(np.argmax(r))]
+                    patches.append(np.asarray(patch, np.float32))
+                    phis.append(phi)
+                    rewards.append(r)
+                    seeds.append(seed)
                 d["phi"] = float(action["angle"][0])
-                patches.append(np.asarray(d["patch"], np.float32))
-                phis.append(phi)
-                rewards.append(r)
-                seeds.append(seed)
             obs, _, term, trunc, info = env.step(action)
             done = term or trunc
         bar.set_postfix(pushes=len(patches))
@@ -274,8 +291,9 @@ def _source_labels(cfg: PushTeacherConfig, grasp_weights: str, run: Path, progre
     stored, labels_path = run / "labels.json", run / "labels.npz"
     fit_fields = ("epochs", "batch_size", "actor_lr", "critic_lr", "threads")
     labelling = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in fit_fields}
-    if labelling["grasps"] == 1:
-        del labelling["grasps"]  # the field came later: labels made before it keep their key
+    for later in ("grasps", "pixels"):  # fields that came later: at their defaults, labels
+        if labelling[later] == 1:       # made before them keep their key
+            del labelling[later]
     record = json.dumps({"config": labelling, "grasp_weights_sha256": sha256_file(grasp_weights)},
                         sort_keys=True)
     if labels_path.exists() and stored.exists() and stored.read_text() == record:
