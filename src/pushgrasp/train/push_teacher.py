@@ -318,6 +318,15 @@ def _label_summary(r: np.ndarray, cfg: PushTeacherConfig) -> dict:
             "no_direction_helps": int((r.max(1) == 0).sum()) if len(r) else 0}
 
 
+def _label_words(cfg: PushTeacherConfig) -> str:
+    """What the labels score, in words, for the card."""
+    if cfg.label == "gate":
+        return "the proposals that pass the gate"
+    if cfg.grasps == 1:
+        return "whether the next grasp holds"
+    return f"the share of the next {cfg.grasps} grasps that hold"
+
+
 def run_push_teacher(grasp_weights: str, out: str, cfg: PushTeacherConfig, run_dir: str,
                      command: str = "", progress: bool = True,
                      sources: list[tuple[str, int, int]] | None = None) -> dict:
@@ -353,9 +362,9 @@ def run_push_teacher(grasp_weights: str, out: str, cfg: PushTeacherConfig, run_d
         "name": "push_teacher",
         "architecture": "PushNets (AngleActor → [sinφ, cosφ] + twin AngleCritic)",
         "stage": "push agent fitted to a lookahead teacher's labels (stage 3a, ours): TD3 "
-                 "with γ = 0 on " + ("whether the next grasp holds" if cfg.label == "grasp"
-                                     else "the proposals that pass the gate")
-                 + f" after each of {cfg.directions} trial directions",
+                 "with γ = 0 on " + _label_words(cfg)
+                 + f" after each of {cfg.directions} trial directions"
+                 + (f" from each of {cfg.pixels} proposals' pixels" if cfg.pixels > 1 else ""),
         "parameters": int(sum(p.numel() for p in nets.parameters())),
         "grasp_weights": grasp_weights, "grasp_card": load_card(grasp_weights) or None,
         "push_teacher_config": dataclasses.asdict(cfg),
