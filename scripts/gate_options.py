@@ -19,6 +19,21 @@ from pushgrasp.eval.evaluate import evaluate, evaluation_jobs, write_json
 from pushgrasp.eval.metrics import summarize
 
 
+def validation_summary(policy: str, family: str, episodes: int, seed: int = VALIDATION_SEED_START,
+                       options: dict | None = None, workers: int = 2,
+                       executor: str | None = None) -> dict:
+    """`pushgrasp evaluate`'s summary of `policy` with `options` on `family` from `seed`."""
+    jobs = evaluation_jobs(episodes, seed, family=family)
+    records = evaluate(policy, jobs.seeds, workers=workers, policy_kwargs=options or {},
+                       env_kwargs=jobs.env_kwargs, executor=executor)
+    return {**summarize(records, policy), "suite": family, "kwargs": options or {}}
+
+
+def one_line(summary: dict) -> str:
+    return (f"grasp success {100 * summary['grasp_success']:.1f}%, action efficiency "
+            f"{100 * summary['action_efficiency']:.1f}%, pushes/ep {summary['mean_pushes']:.2f}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("family")
@@ -29,14 +44,10 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     args = p.parse_args()
     options = json.loads(args.options)
-    jobs = evaluation_jobs(args.episodes, args.seed, family=args.family)
-    records = evaluate("full", jobs.seeds, workers=args.workers, policy_kwargs=options,
-                       env_kwargs=jobs.env_kwargs)
-    summary = {**summarize(records, "full"), "suite": args.family, "kwargs": options}
+    summary = validation_summary("full", args.family, args.episodes, args.seed, options,
+                                 args.workers)
     write_json(summary, args.out)
-    print(f"{args.family} {options}: grasp success {100 * summary['grasp_success']:.1f}%, "
-          f"action efficiency {100 * summary['action_efficiency']:.1f}%, "
-          f"pushes/ep {summary['mean_pushes']:.2f}")
+    print(f"{args.family} {options}: {one_line(summary)}")
 
 
 if __name__ == "__main__":

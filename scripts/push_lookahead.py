@@ -18,32 +18,12 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
 import torch
 
 from pushgrasp.agents import registry
 from pushgrasp.config import VALIDATION_SEED_START, SimConfig
 from pushgrasp.env import ClutterEnv
-from pushgrasp.train.push_teacher import PushTeacherConfig, label_push
-
-
-def teacher_push(env, obs, info, pixel, grasp, directions: int, label: str = "gate",
-                 pixels: int = 1, grasps: int = 1):
-    """The teacher's push (train/push_teacher.label_push): the best of `directions` trials,
-    scored by `label` (PushTeacherConfig.label), from the proposed pixel and, with pixels > 1,
-    from the next pixels - 1 distinct proposals of the grasp agent too (the first best wins)."""
-    from pushgrasp.agents.system import further_proposals
-
-    starts = [tuple(int(x) for x in pixel)]
-    starts += [tuple(int(x) for x in d.pixel)
-               for d in further_proposals(grasp, obs["heightmap"], list(starts), pixels - 1)]
-    cfg = PushTeacherConfig(directions=directions, label=label, grasps=grasps)
-    best, best_action = -1.0, None
-    for start in starts:
-        _, rewards, actions = label_push(env, obs, info, start, grasp, cfg)
-        if rewards.max() > best:
-            best, best_action = float(rewards.max()), actions[int(np.argmax(rewards))]
-    return best_action
+from pushgrasp.train.push_teacher import PushTeacherConfig, teacher_push
 
 
 def main() -> None:
@@ -58,6 +38,8 @@ def main() -> None:
     p.add_argument("--pixels", type=int, default=1,
                    help="the teacher also pushes from the next PIXELS - 1 grasp proposals' pixels")
     args = p.parse_args()
+    teacher = PushTeacherConfig(directions=max(args.directions, 2), label=args.label,
+                                grasps=args.grasps, pixels=args.pixels).validate()
     torch.set_num_threads(1)
     cfg = SimConfig(scene_family=args.family).validate()
     policy = registry.build("full", sim=cfg)
@@ -71,8 +53,7 @@ def main() -> None:
             action = policy.act(obs, info)
             d = policy.last_decision
             if d["choice"] == "push" and args.directions:
-                action = teacher_push(env, obs, info, d["pixel"], policy.grasp, args.directions,
-                                      args.label, args.pixels, args.grasps)
+                _, action = teacher_push(env, obs, info, policy.grasp, d, teacher)
             obs, _, term, trunc, info = env.step(action)
             done = term or trunc
         for k in total:

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import argparse
 
-from pushgrasp.config import VALIDATION_SEED_START
-from pushgrasp.eval.evaluate import evaluate, evaluation_jobs, write_json
-from pushgrasp.eval.metrics import summarize
+from gate_options import one_line, validation_summary  # scripts/, beside this one
+
+from pushgrasp.eval.evaluate import write_json
 from pushgrasp.sim import shapes
 
 
@@ -32,15 +32,12 @@ def main() -> None:
         return shapes.VPG_DIMENSIONS[kind]
 
     shapes._dimensions = vpg_dimensions  # in this process only: the episodes run in it
-    jobs = evaluation_jobs(args.episodes, VALIDATION_SEED_START, family="shape-clusters")
-    records = evaluate(args.policy, jobs.seeds, workers=1, executor="inprocess",
-                       env_kwargs=jobs.env_kwargs)
-    summary = summarize(records, args.policy)
+    summary = validation_summary(args.policy, "shape-clusters", args.episodes, workers=1,
+                                 executor="inprocess")
     if args.out:
         write_json(summary, args.out)
-    print(f"{args.policy}, shape-clusters at VPG's dimensions ({args.episodes}): grasp success "
-          f"{100 * summary['grasp_success']:.1f}%, action efficiency "
-          f"{100 * summary['action_efficiency']:.1f}%, pushes/ep {summary['mean_pushes']:.2f}")
+    print(f"{args.policy}, shape-clusters at VPG's dimensions ({args.episodes}): "
+          f"{one_line(summary)}")
 
 
 if __name__ == "__main__":

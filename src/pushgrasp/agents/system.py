@@ -333,8 +333,8 @@ class FullSystemPolicy:
             push = self._push_choice(hm, d, explore)
             if push[2] is not None:
                 decision["push_value"] = push[2]
-            if push[2] is not None and push[2] < self.push_floor and d.clear is not False:
-                push, decision["declined"] = None, True  # the push would not earn its action
+                if push[2] < self.push_floor and d.clear is not False:
+                    push, decision["declined"] = None, True  # it would not earn its action
         if push is None:
             self._pushes_in_row = 0
             decision.update(choice="grasp", phi=None, forced=forced)

@@ -173,6 +173,19 @@ def push_sources(grasp, hm: np.ndarray, decision: dict, pixels: int) -> list:
         (d.pixel, d.patch) for d in further_proposals(grasp, hm, offered, pixels - 1)]
 
 
+def teacher_push(env, obs, info, grasp, decision: dict, cfg: PushTeacherConfig):
+    """The teacher at one push of the gate: every direction from each of push_sources' pixels
+    labelled on copies of env (label_push). Returns the labelled rows, (patch, φ_k, r_k) per
+    pixel, and the action to execute: the best-scoring push, the first on a tie."""
+    rows, best, action = [], -1.0, None
+    for pixel, patch in push_sources(grasp, obs["heightmap"], decision, cfg.pixels):
+        phi, r, actions = label_push(env, obs, info, pixel, grasp, cfg)
+        rows.append((np.asarray(patch, np.float32), phi, r))
+        if r.max() > best:
+            best, action = float(r.max()), actions[int(np.argmax(r))]
+    return rows, action
+
+
 def collect_labels(cfg: PushTeacherConfig, grasp_policy, progress: bool = True) -> dict:
     """Play cfg.episodes training scenes with the full system, the teacher choosing every push;
     return the labels: patch (N, P, P) float32, phi (N, K), reward (N, K), seed (N,)."""
@@ -195,12 +208,9 @@ def collect_labels(cfg: PushTeacherConfig, grasp_policy, progress: bool = True) 
             action = system.act(obs, info)
             d = system.last_decision
             if d["choice"] == "push":
-                best = -1.0
-                for pixel, patch in push_sources(system.grasp, obs["heightmap"], d, cfg.pixels):
-                    phi, r, actions = label_push(env, obs, info, pixel, system.grasp, cfg)
-                    if r.max() > best:
-                        best, action = float(r.max()), actions[int(np.argmax(r))]
-                    patches.append(np.asarray(patch, np.float32))
+                rows, action = teacher_push(env, obs, info, system.grasp, d, cfg)
+                for patch, phi, r in rows:
+                    patches.append(patch)
                     phis.append(phi)
                     rewards.append(r)
                     seeds.append(seed)
